@@ -7,7 +7,7 @@ Public API (see each module):
 * runners: :func:`reproduce_figure_1a`, :func:`reproduce_table_1`, :func:`sweep_gamma`,
   :func:`run_sensitivity`, :func:`reproduce_counterexample`, :func:`reproduce_multi_grid`,
   :func:`reproduce_multi_cart_pole`;
-* results: :class:`ResultStore`, :func:`summary_table`, :func:`paired_tests`,
+* results: :class:`ResultStore`, :func:`load_results`, :func:`summary_table`, :func:`paired_tests`,
   :func:`trend_test`, :func:`learning_curves`, :func:`plot_learning_curves`.
 """
 
@@ -24,7 +24,7 @@ from experiments.multi_agent import (
 from experiments.plots import plot_learning_curves
 from experiments.sensitivity import run_sensitivity
 from experiments.statistics import learning_curves, paired_tests, summary_table, trend_test
-from experiments.store import ResultStore
+from experiments.store import ResultStore, load_results
 
 __all__ = [
     "CartPoleConfig",
@@ -35,6 +35,7 @@ __all__ = [
     "ResultStore",
     "from_dict",
     "learning_curves",
+    "load_results",
     "load_toml",
     "paired_tests",
     "plot_learning_curves",
