@@ -213,13 +213,18 @@ def run_cart_pole_task(config: CartPoleConfig, variant: str, gamma: float) -> pd
     return log.to_frame(variant=LABELS[variant], gamma=gamma)
 
 
-def _run_missing(store: ResultStore, config, tasks, workers, progress) -> None:
+def _run_missing(
+    store: ResultStore, config, tasks, workers, progress, backend="local", address=None,
+) -> None:
     missing = [(v, g) for v, g in tasks if not store.has(task_name(v, g))]
 
     def save(key, frame):
         store.save(task_name(*key), frame)
 
-    run_tasks(run_cart_pole_task, config, missing, save, workers=workers, progress=progress)
+    run_tasks(
+        run_cart_pole_task, config, missing, save, workers=workers, progress=progress,
+        backend=backend, address=address,
+    )
 
 
 def _column_tasks(config: CartPoleConfig) -> dict[str, list[tuple[str, float]]]:
@@ -234,8 +239,13 @@ def reproduce_table_1(
     out: str | Path = "results/table-1",
     workers: int | None = None,
     progress=None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> pd.DataFrame:
     """Run (or resume) Table 1 and Figure 1b, writing tables, tests and the figure to ``out``.
+
+    ``workers``, ``backend`` and ``address`` choose where the tasks run
+    (:func:`experiments.parallel.run_tasks`); the records are the same on every backend.
 
     Returns:
         The Table 1 frame: per variant, final and overall mean ± se per column, beside the
@@ -245,7 +255,7 @@ def reproduce_table_1(
     store = ResultStore(out, config, experiment="table-1")
     columns = _column_tasks(config)
     tasks = sorted({t for ts in columns.values() for t in ts})
-    _run_missing(store, config, tasks, workers, progress)
+    _run_missing(store, config, tasks, workers, progress, backend, address)
     out = Path(out)
     windows = {"final": 0.1, "overall": None}
     rows, parts = [], ["# Cart-pole (Table 1): steps per episode", ""]
@@ -300,12 +310,17 @@ def sweep_gamma(
     out: str | Path = "results/gamma-sweep",
     workers: int | None = None,
     progress=None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> pd.DataFrame:
-    """Every variant at every γ: the overall and final means, and the best γ per variant."""
+    """Every variant at every γ: the overall and final means, and the best γ per variant.
+
+    ``workers``, ``backend`` and ``address`` as in :func:`reproduce_table_1`.
+    """
     config = config or CartPoleConfig()
     store = ResultStore(out, config, experiment="gamma-sweep")
     tasks = [(v, float(g)) for v in config.variants for g in gammas]
-    _run_missing(store, config, tasks, workers, progress)
+    _run_missing(store, config, tasks, workers, progress, backend, address)
     rows = []
     for v, g in tasks:
         frame = store.load(task_name(v, g))

@@ -108,6 +108,8 @@ def run_sensitivity(
     workers: int | None = None,
     progress=None,
     settings: dict[str, dict] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> pd.DataFrame:
     """Run Table 1 under every setting; write ``sensitivity.md`` and ``sensitivity.csv``.
 
@@ -115,6 +117,7 @@ def run_sensitivity(
         base: The configuration the settings override (default: the paper's, 50 runs).
         settings: Name -> overrides (default :data:`SETTINGS`).
         out: Directory; each setting's records go to a subdirectory (resumable).
+        workers, backend, address: Where the tasks run (:func:`experiments.parallel.run_tasks`).
 
     Returns:
         One row per setting: the overall mean of every (column, variant) and each claim.
@@ -126,7 +129,10 @@ def run_sensitivity(
     for name, overrides in settings.items():
         config = dataclasses.replace(base, **overrides)
         where = out / _slug(name)
-        table = reproduce_table_1(config, out=where, workers=workers, progress=progress)
+        table = reproduce_table_1(
+            config, out=where, workers=workers, progress=progress, backend=backend,
+            address=address,
+        )
         row = {"setting": name}
         for _, r in table.iterrows():
             col = "best γ" if r.column == "best γ" else "γ=0.8"
