@@ -58,6 +58,14 @@ methods = Registry("shaping method", group="potential_advice.methods")
 class ShapingMethod:
     """What a shaping method is to the compiled step.
 
+    A method is data, not code: the shaping rule of each ``code`` is a branch of
+    :func:`advice.kernels.transition`. A method plugin (entry-point group
+    ``potential_advice.methods``) is a factory returning a ``ShapingMethod`` with one of the
+    existing codes (``BASE`` … ``LOOK_BACK``) and its own id and description; a new shaping
+    rule needs a new branch in :mod:`advice.kernels`. The flags must agree with the code's
+    branch (e.g. ``learns_phi`` for the dynamic codes): the advisor reads them to ask for a
+    signal or a potential and to keep a Φ.
+
     Attributes:
         id: Registry id.
         code: Branch of the compiled step.

@@ -39,6 +39,20 @@ class StatePotential:
     ``kernel(state: float64[d], params: float64[p]) -> float64`` and may set ``params``.
     The potential of a terminal state is taken as 0 by the shaping methods (so that shaping
     keeps the optimal policy of an episodic task), whatever the kernel says there.
+
+    The protocol (see ``docs/writing-plugins.md``):
+
+    * **kernel receives** one run's state, a row of the agent's ``(runs, d)`` float64 state
+      batch, and this plugin's float64 ``params``; it must not write to them.
+    * **kernel returns** one finite float64, Φ(s). It is compiled with ``@njit`` (nopython;
+      ``cache=True`` is fine) and called inside the compiled loop for s and s′ of every
+      transition (``static-pb``: F = γΦ(s′) − Φ(s), Eq. 7).
+    * **checks**: once per experiment a call from Python must give one float, else
+      :class:`advice.PluginError` names the advisor and this class; every step a NaN or
+      infinity raises it too, with the run.
+    * **batch form**: :meth:`__call__` gives ``(runs, d) -> (runs,)`` float64.
+    * **parameters**: ``__init__``'s keyword arguments are the registry's defaults updated by
+      ``make(id, **overrides)`` (an :class:`advice.Advisor`'s ``potential_params``).
     """
 
     kernel: Any = None

@@ -38,6 +38,28 @@ class AdviceSignal:
     ``kernel(state: float64[d], action: int64, next_state: float64[d], params: float64[p])
     -> float64`` and may set ``params`` (float64 vector) in ``__init__``.
 
+    The protocol (see ``docs/writing-plugins.md``):
+
+    * **kernel receives** one run's transition: ``state`` and ``next_state`` are rows of the
+      agent's ``(runs, d)`` float64 state batch (the environment's observation as float64,
+      e.g. the grid's ``(x, y)``, the cart-pole's ``(x, ẋ, ξ, ξ̇)``), ``action`` the int64
+      action taken, ``params`` this plugin's float64 vector. It must not write to them.
+      Methods that read R† as a state-action potential Φ(s, a) (myopic PB, look-back, and
+      their action bias) call it with ``next_state`` = ``state`` and every action.
+    * **kernel returns** one finite float64: R†(s, a, s′) unscaled (the advisor multiplies by
+      ``c``). It is compiled with ``@njit`` (nopython; ``cache=True`` is fine), called inside
+      the compiled learning loop once or more per transition and run, and may not use Python
+      objects.
+    * **checks**: once per experiment the agent calls the kernel from Python and raises
+      :class:`advice.PluginError` naming the advisor and this class if it fails or returns
+      anything but one float (an int, an array); every step a NaN or infinity also raises it,
+      with the run.
+    * **batch form**: :meth:`__call__` scores ``(runs, d), (runs,), (runs, d) -> (runs,)``
+      float64, leading axis = runs, with the same kernel.
+    * **parameters**: ``__init__``'s keyword arguments are the registry's defaults updated by
+      ``make(id, **overrides)`` (an :class:`advice.Advisor`'s ``signal_params``); validate
+      them there, naming the parameter, and store the numbers in ``params``.
+
     Attributes:
         kernel: The compiled per-transition score (unscaled: the advisor multiplies by c).
         params: Constants passed to the kernel.
