@@ -12,7 +12,6 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 from pettingzoo import ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
 
 from envs.cart_pole import (
     _FORCE,
@@ -25,11 +24,13 @@ from envs.cart_pole import (
     cart_pole_step,
 )
 from envs.multi_grid import (
+    DeadStepCheck,
     _action_array,
     _agent_names,
     _check_n_agents,
     _lookup_agent,
     _max_cycles_alias,
+    to_aec,
 )
 
 __all__ = [
@@ -262,9 +263,10 @@ def parallel_env(max_cycles: int | None = None, **kwargs: Any) -> MultiCartPoleE
     return MultiCartPoleEnv(**_max_cycles_alias(max_cycles, kwargs))
 
 
-def env(**kwargs: Any):
-    """PettingZoo-style AEC factory: :func:`parallel_env` through ``parallel_to_aec``."""
-    return parallel_to_aec(parallel_env(**kwargs))
+def env(**kwargs: Any) -> DeadStepCheck:
+    """PettingZoo-style AEC factory: :func:`parallel_env` through :func:`envs.multi_grid.to_aec`
+    (``parallel_to_aec``, a done agent's action refused unless None)."""
+    return to_aec(parallel_env(**kwargs))
 
 
 class MultiCartPoleVectorEnv(VectorEnv):

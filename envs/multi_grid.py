@@ -11,6 +11,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from numba import njit
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.wrappers import BaseWrapper
 
 from envs.grid_world import DOWN, LEFT, RIGHT, UP, grid_step
 
@@ -19,6 +20,8 @@ __all__ = [
     "MultiGridVectorEnv",
     "multi_grid_reset",
     "multi_grid_step",
+    "DeadStepCheck",
+    "to_aec",
     "parallel_env",
     "env",
     "UP",
@@ -211,6 +214,31 @@ def _max_cycles_alias(max_cycles: int | None, kwargs: dict[str, Any]) -> dict[st
     return {**kwargs, "max_steps": max_cycles}
 
 
+class DeadStepCheck(BaseWrapper):
+    """AEC wrapper: a done agent's action must be ``None``, refused with a ValueError if not.
+
+    PettingZoo's AEC protocol steps an agent that is terminated or truncated once more, with
+    ``None`` (the "dead step"); ``parallel_to_aec`` only asserts it. This names the agent, as
+    PettingZoo's own ``AECEnv._was_dead_step`` does for native AEC environments.
+    """
+
+    def step(self, action: Any) -> None:
+        """Step the selected agent; ``action`` must be None if that agent is done."""
+        agent = self.env.agent_selection
+        done = self.env.terminations.get(agent) or self.env.truncations.get(agent)
+        if done and action is not None:
+            raise ValueError(
+                f"agent {agent!r} is done (terminated or truncated): when an agent is dead, "
+                f"the only valid action is None; got {action!r}"
+            )
+        self.env.step(action)
+
+
+def to_aec(parallel: ParallelEnv) -> DeadStepCheck:
+    """The AEC form of a ParallelEnv: ``parallel_to_aec`` with :class:`DeadStepCheck`."""
+    return DeadStepCheck(parallel_to_aec(parallel))
+
+
 class MultiGridEnv(ParallelEnv):
     """Several agents in the grid world of Harutyunyan et al. (2015), each heading for the goal.
 
@@ -398,9 +426,9 @@ def parallel_env(max_cycles: int | None = None, **kwargs: Any) -> MultiGridEnv:
     return MultiGridEnv(**_max_cycles_alias(max_cycles, kwargs))
 
 
-def env(**kwargs: Any):
-    """PettingZoo-style AEC factory: :func:`parallel_env` through ``parallel_to_aec``."""
-    return parallel_to_aec(parallel_env(**kwargs))
+def env(**kwargs: Any) -> DeadStepCheck:
+    """PettingZoo-style AEC factory: :func:`parallel_env` through :func:`to_aec`."""
+    return to_aec(parallel_env(**kwargs))
 
 
 class MultiGridVectorEnv(VectorEnv):

@@ -44,7 +44,7 @@ import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
 from advice.tile_coding import cart_pole_tiling
-from advice.validation import check_choice, check_int
+from advice.validation import check_choice, check_int, check_number
 from envs.multi_cart_pole import MultiCartPoleVectorEnv
 from envs.multi_grid import MultiGridVectorEnv
 from experiments.cart_pole import CartPoleConfig, cart_pole_advisors
@@ -67,6 +67,7 @@ __all__ = [
     "LABELS",
     "MULTI_CART_POLE_VARIANTS",
     "MULTI_GRID_VARIANTS",
+    "STUDY_VARIANTS",
     "MultiAgentLog",
     "MultiCartPoleConfig",
     "MultiGridConfig",
@@ -88,6 +89,9 @@ MULTI_GRID_VARIANTS = (
 )
 #: Shaping variants of the multi-agent cart-pole (the paper's five, corrected DPBA and PIES).
 MULTI_CART_POLE_VARIANTS = MULTI_GRID_VARIANTS
+#: The variants both studies compare by default: the issue's base, non-PB and dynamic advice
+#: and Behboudian et al.'s (2020) corrections.
+STUDY_VARIANTS = ("base", "non-pb-advice", "dynamic-pb-vf", "corrected-dpba", "pies")
 #: Who is advised: every agent, or ``agent_0`` only (the others learn without advice).
 ADVISED = ("all", "first")
 #: How each variant is labelled in tables and figures.
@@ -103,7 +107,6 @@ LABELS = {
 
 _GRID = GridFigureConfig()
 _CART = CartPoleConfig()
-_CART_GAMMAS = dict(zip(_CART.variants, _CART.best_gammas, strict=True))
 
 
 def _check_variants(variants: tuple, allowed: tuple[str, ...]) -> None:
@@ -173,7 +176,7 @@ class MultiGridConfig:
     """PIES only: episodes over which its advice weight ξ falls from 1 to 0."""
     static_scale: float = _GRID.static_scale
     """Static PB only: Φ(x, y) = scale (x + y) of the agent's own cell."""
-    variants: tuple[str, ...] = ("base", "non-pb-advice", "dynamic-pb-vf", "corrected-dpba")
+    variants: tuple[str, ...] = STUDY_VARIANTS
     """Shaping methods to compare; each advised agent gets one advisor of that method."""
     advised: str = "all"
     """Who gets the variant's advice: "all" agents, or "first" (agent_0 only)."""
@@ -217,11 +220,11 @@ class MultiCartPoleConfig:
     """Episodes per run (the paper: 100)."""
     n_agents: int = 2
     """Number of agents pushing the cart (≥ 1); the cart feels the sum of their pushes."""
-    variants: tuple[str, ...] = (*_CART.variants, "corrected-dpba")
-    """Shaping methods to compare (the paper's five plus corrected DPBA)."""
-    gammas: tuple[float, ...] = (*_CART.best_gammas, _CART_GAMMAS["dynamic-pb-vf"])
-    """γ of each variant, in the order of ``variants`` (the paper's best γ; corrected DPBA:
-    dynamic advice's)."""
+    variants: tuple[str, ...] = STUDY_VARIANTS
+    """Shaping methods to compare (the grid study's: the lean rule's variants and the base)."""
+    gammas: tuple[float, ...] = (_CART.base_gamma,) * len(STUDY_VARIANTS)
+    """γ of each variant, in the order of ``variants`` (all 0.8: Table 1's fixed-γ column, the
+    base learner's best γ, so the paired tests compare methods, not discounts)."""
     advised: str = "all"
     """Who gets the variant's advice: "all" agents, or "first" (agent_0 only)."""
     lam: float = _CART.lam
@@ -284,6 +287,8 @@ class MultiCartPoleConfig:
                 f"gammas must give one γ per variant ({len(self.variants)}: "
                 f"{', '.join(self.variants)}); got {len(self.gammas)}"
             )
+        for i, g in enumerate(self.gammas):
+            check_number(f"gammas[{i}]", g, 0.0, 1.0)
         check_choice("advised", self.advised, ADVISED)
         self.single_agent_config()  # the shared fields, checked as the single-agent study does
 
@@ -375,7 +380,11 @@ def independent_learners(
         )
     unknown = [a for a in advisors if a not in names]
     if unknown:
-        raise ValueError(f"advisors given for unknown agent(s) {unknown}; the agents are {names}")
+        close = difflib.get_close_matches(str(unknown[0]), names, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(
+            f"advisors given for unknown agent(s) {unknown}{hint}; the agents are {names}"
+        )
     for name, advs in advisors.items():
         if isinstance(advs, Advisor) or not isinstance(advs, Sequence):
             raise ValueError(
@@ -831,7 +840,9 @@ def reproduce_multi_cart_pole(
     )
     frame = store.load_all([_cart_task_name(*t) for t in tasks])
     _write_report(
-        frame, Path(out), f"Multi-agent cart-pole, {config.n_agents} agents pushing one cart",
+        frame, Path(out),
+        f"Multi-agent cart-pole, {config.n_agents} agents pushing one cart"
+        + (" (agent_0 advised only)" if config.advised == "first" else ""),
         config, config.variants, agents_differ=False, logy=False, longer_is_better=True,
     )
     return frame

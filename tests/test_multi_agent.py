@@ -313,7 +313,23 @@ def test_shipped_configs_are_the_defaults_and_every_field_is_documented():
     assert (grid.runs, grid.episodes, grid.size, grid.max_steps) == (50, 100, 20, 10000)
     assert (grid.gamma, grid.epsilon, grid.alpha, grid.tau, grid.beta, grid.c) == (
         0.99, 0.1, 0.05, 0.999, 0.1, 1.0)
-    assert "corrected-dpba" in grid.variants and grid.team_reward is False
+    assert grid.team_reward is False and grid.advised == "all"
+    study = ("base", "non-pb-advice", "dynamic-pb-vf", "corrected-dpba", "pies")
+    cart = MultiCartPoleConfig()
+    assert grid.variants == cart.variants == study
+    assert (cart.runs, cart.episodes, cart.gammas, cart.advised) == (50, 100, (0.8,) * 5, "all")
+
+
+def test_one_advised_cart_pole_study_is_shipped_and_named():
+    from experiments.cli import RESULTS
+
+    cls, name, runner = RESULTS["multi-cart-pole-one-advised"]
+    assert cls is MultiCartPoleConfig and runner.endswith(":reproduce_multi_cart_pole")
+    config = load_toml(cls, resources.files("experiments") / "configs" / name)
+    assert config == dataclasses.replace(
+        MultiCartPoleConfig(), advised="first",
+        variants=("base", "non-pb-advice", "dynamic-pb-vf"), gammas=(0.8, 0.8, 0.8),
+    )
 
 
 # --- bad input ------------------------------------------------------------------------------
@@ -362,6 +378,8 @@ def test_bad_learners_and_advisors():
     adv = Advisor("non-pb-advice", signal="grid/right-down-v0")
     with pytest.raises(ValueError, match=r"unknown agent\(s\) \['agent_2'\]"):
         grid_learners(names, {"agent_2": [adv]}, 2)
+    with pytest.raises(ValueError, match=r"\['agent1'\] \(did you mean 'agent_1'\?\)"):
+        grid_learners(names, {"agent1": [adv]}, 2)
     with pytest.raises(ValueError, match="list of Advisors"):
         grid_learners(names, {"agent_0": adv}, 2)
     with pytest.raises(ValueError, match="distinct"):
@@ -378,6 +396,9 @@ def test_bad_learners_and_advisors():
     two_actions = SarsaAgent(2, one_hot((4, 4)), runs=2)
     with pytest.raises(ValueError, match="2 actions"):
         run_independent_learners(venv, [a, two_actions], 1)
+    three_vars = SarsaAgent(4, one_hot((4, 4, 2)), runs=2)
+    with pytest.raises(ValueError, match="learner of agent_1 reads states of 3 variables"):
+        run_independent_learners(venv, [a, three_vars], 1)
     with pytest.raises(ValueError, match="n_episodes"):
         run_independent_learners(venv, [a, b], 0)
     with pytest.raises(ValueError, match="multi-agent vector env"):

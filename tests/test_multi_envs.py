@@ -448,6 +448,39 @@ def test_actions_for_done_agents_are_refused():
         cart.step({"agent_0": 0, "agent_1": 1})
 
 
+@pytest.mark.parametrize("kind", ["parallel", "aec"])
+@pytest.mark.parametrize("name", ["advice/MultiGrid-v0", "advice/MultiCartPole-v0"])
+def test_registry_refuses_bad_agent_counts(kind, name):
+    with pytest.raises(ValueError, match="n_agents must be an integer >= 1; got 0"):
+        pettingzoo.make(kind, name, n_agents=0)
+
+
+@pytest.mark.parametrize("module", [multi_grid, multi_cart_pole])
+def test_aec_factories_pass_api_test(module):
+    """The modules' AEC factories, with the dead-step check, are still PettingZoo AEC envs."""
+    kwargs = {"size": 3, "n_agents": 3} if module is multi_grid else {"n_agents": 3}
+    with strict(ADVISORY):
+        api_test(module.env(**kwargs), num_cycles=300)
+
+
+def test_aec_dead_step_takes_only_none():
+    """In the AEC form a done agent is stepped once more, with None; anything else is refused
+    with a ValueError naming the agent (parallel_to_aec alone only asserts), changing nothing."""
+    env = pettingzoo.make("aec", "advice/MultiGrid-v0", size=2, n_agents=2)
+    assert isinstance(env, multi_grid.DeadStepCheck)
+    env.reset()
+    env.step(RIGHT)  # agent_0: (0, 0) -> (1, 0) is agent_1's cell, blocked
+    env.step(DOWN)  # agent_1: (1, 0) -> the goal
+    assert env.agent_selection == "agent_1" and env.terminations["agent_1"]
+    with pytest.raises(ValueError, match="agent 'agent_1' is done.*only valid action is None"):
+        env.step(DOWN)
+    assert env.agent_selection == "agent_1" and env.agents == ["agent_0", "agent_1"]
+    env.step(None)
+    assert env.agents == ["agent_0"] and env.agent_selection == "agent_0"
+    env.step(RIGHT)  # the cell is free now
+    assert env.observe("agent_0").tolist() == [1, 0]
+
+
 def test_vector_twins_refuse_bad_actions():
     grid = MultiGridVectorEnv(num_envs=2, n_agents=3)
     with pytest.raises(RuntimeError, match="reset"):
