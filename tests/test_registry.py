@@ -2,11 +2,13 @@
 
 import sys
 import types
+import warnings
 from importlib import metadata
 
 import pytest
 
 from advice import AdviceSignal, Advisor, Registry, RegistryError, methods, potentials, signals
+from advice.registry import PluginWarning
 from advice.signals import right_down_kernel
 
 
@@ -82,3 +84,79 @@ def test_entry_points_are_read_lazily(monkeypatch):
     made = reg.make("ext/signal-v0")
     assert isinstance(made, AdviceSignal) and made.kernel is right_down_kernel
     assert calls == ["potential_advice.fake"]
+
+
+def _fake_eps(monkeypatch, group, eps):
+    """Make ``entry_points(group=...)`` return ``eps`` (name, value, dist name) for ``group``."""
+    calls = []
+
+    def fake_entry_points(group=None):
+        calls.append(group)
+        return [
+            types.SimpleNamespace(name=n, value=v, dist=types.SimpleNamespace(name=d))
+            for n, v, d in eps.get(group, [])
+        ]
+
+    monkeypatch.setattr("advice.registry.entry_points", fake_entry_points)
+    return calls
+
+
+def test_unknown_id_reads_the_entry_points_again(monkeypatch):
+    eps = {"potential_advice.fake": []}
+    calls = _fake_eps(monkeypatch, "potential_advice.fake", eps)
+    reg = Registry("advice signal", group="potential_advice.fake")
+    assert reg.ids() == []
+    eps["potential_advice.fake"].append(("late/v0", "advice.signals:GridRightDown", "late-pkg"))
+    assert isinstance(reg.make("late/v0"), AdviceSignal)  # installed after the first scan
+    assert reg.spec("late/v0").source == "late-pkg"
+    assert calls == ["potential_advice.fake"] * 2
+    reg.make("late/v0")
+    assert len(calls) == 2  # known ids never scan
+
+
+def test_broken_entry_points_are_named_and_do_not_break_the_others(monkeypatch):
+    _fake_eps(monkeypatch, "potential_advice.fake", {"potential_advice.fake": [
+        ("good/v0", "advice.signals:GridRightDown", "good-pkg"),
+        ("gone/v0", "no_such_module_xyz:Thing", "bad-pkg"),
+        ("notcallable/v0", "advice.signals:__all__", "bad-pkg"),
+        ("zero", "advice.signals:ZeroSignal", "shadow-pkg"),
+    ]})
+    reg = Registry("advice signal", group="potential_advice.fake")
+    reg.register("zero", dict)
+    with pytest.warns(PluginWarning) as record:
+        assert reg.ids() == ["good/v0", "zero"]
+    texts = sorted(str(w.message) for w in record)
+    assert texts == sorted(reg.broken().values())
+    gone = reg.broken()["gone/v0"]
+    assert gone == (
+        "advice signal plugin 'gone/v0' of package 'bad-pkg', entry point 'gone/v0 = "
+        "no_such_module_xyz:Thing' (group potential_advice.fake): cannot be loaded: "
+        "ModuleNotFoundError: No module named 'no_such_module_xyz'"
+    )
+    assert "entry point 'advice.signals:__all__' is not callable (got list)" in (
+        reg.broken()["notcallable/v0"]
+    )
+    assert "'zero = advice.signals:ZeroSignal'" in reg.broken()["zero from shadow-pkg"]
+    assert "is ignored: the id is already registered by builtin" in (
+        reg.broken()["zero from shadow-pkg"]
+    )
+    assert reg.make("zero") == {}  # the builtin keeps its id
+    with pytest.raises(RegistryError) as err:
+        reg.make("gone/v0")
+    assert str(err.value) == gone
+    assert isinstance(reg.make("good/v0"), AdviceSignal)
+
+
+def test_broken_entry_point_asked_for_by_id_raises_and_is_remembered(monkeypatch):
+    _fake_eps(monkeypatch, "potential_advice.fake", {"potential_advice.fake": [
+        ("gone/v0", "no_such_module_xyz:Thing", "bad-pkg"),
+    ]})
+    reg = Registry("advice signal", group="potential_advice.fake")
+    with pytest.raises(RegistryError, match="of package 'bad-pkg', entry point 'gone/v0 = "):
+        reg.make("gone/v0")
+    assert "gone/v0" not in reg and list(reg.broken()) == ["gone/v0"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PluginWarning)
+        assert reg.ids() == []  # already reported: no second warning
+    reg.refresh()
+    assert "gone/v0" in reg and reg.broken() == {}  # forgotten, to be tried again
