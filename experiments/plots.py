@@ -1,4 +1,5 @@
-"""Plots of learning runs: the paper's Fig. 1 (mean learning curves with confidence bands).
+"""Plots of learning runs: the paper's Fig. 1 (mean learning curves with confidence bands),
+and the points of a sweep side by side.
 
 Figures are built with :class:`matplotlib.figure.Figure` directly, not with ``pyplot``: this
 works headless (no display or backend set-up needed to save a PNG), leaves pyplot's global
@@ -15,7 +16,7 @@ from matplotlib.figure import Figure
 
 from experiments.statistics import learning_curves
 
-__all__ = ["plot_learning_curves"]
+__all__ = ["plot_learning_curves", "plot_points"]
 
 
 def plot_learning_curves(
@@ -71,6 +72,101 @@ def plot_learning_curves(
     if title is not None:
         ax.set_title(title)
     ax.legend(loc="best", frameon=False)
+    ax.grid(True, alpha=0.3)
+    if path is not None:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, format="png", dpi=dpi)
+    return fig
+
+
+def plot_points(
+    df: pd.DataFrame,
+    points: list[str],
+    path: str | os.PathLike[str] | None = None,
+    value: str = "steps",
+    confidence: float = 0.95,
+    title: str | None = None,
+    ylabel: str = "mean steps per episode",
+    logy: bool = False,
+    dpi: int = 150,
+) -> Figure:
+    """Compare the points of a sweep: each variant's mean over runs, with its interval, per point.
+
+    Each run is reduced to its mean ``value`` over all episodes; the marker is the mean of those
+    over runs and the bar its Student-t confidence interval (as in
+    :func:`experiments.statistics.learning_curves`). The x axis is the first numeric point
+    column that takes several values (e.g. γ); one line per variant and value of the other point
+    columns. With no such column the points are categories in order of appearance.
+
+    Args:
+        df: Tidy frame with ``variant``, ``run``, ``value`` and the ``points`` columns.
+        points: The columns that define a point, e.g. ``["gamma", "variants"]``.
+        path: Where to save the figure as PNG; None: not saved.
+        value, confidence, title, ylabel, logy, dpi: As :func:`plot_learning_curves`.
+
+    Returns:
+        The figure: one line with error bars per variant (and other point values).
+
+    Raises:
+        ValueError: A missing column, or ``confidence`` outside (0, 1).
+    """
+    import numpy as np
+    from scipy import stats
+
+    points = list(points)
+    missing = [c for c in ["variant", "run", value, *points] if c not in df.columns]
+    if missing or not points:
+        raise ValueError(
+            f"df needs the columns variant, run, {value!r} and the point columns {points!r}; "
+            f"missing {missing}, present {list(df.columns)}"
+        )
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be strictly between 0 and 1; got {confidence!r}")
+    varying = [c for c in points if df[c].nunique(dropna=False) > 1]
+    numeric = [c for c in varying if pd.api.types.is_numeric_dtype(df[c])
+               and not pd.api.types.is_bool_dtype(df[c])]
+    if numeric:
+        x_col = numeric[0]
+        x_of = df[x_col].astype(float)
+        others = [c for c in varying if c != x_col]
+    else:
+        combos = pd.Series(
+            ["\n".join(f"{c}={v}" for c, v in zip(points, row, strict=True))
+             for row in df[points].astype(str).itertuples(index=False, name=None)],
+            index=df.index,
+        )
+        categories = list(pd.unique(combos))
+        x_col, others = None, []
+        x_of = combos.map({c: float(i) for i, c in enumerate(categories)})
+    line = df["variant"].astype(str)
+    for c in others:
+        line = line + f" ({c}=" + df[c].astype(str) + ")"
+    work = pd.DataFrame({"line": line, "x": x_of, "run": df["run"], "y": df[value]})
+    per_run = work.groupby(["line", "x", "run"], sort=False)["y"].mean().reset_index()
+    stat = per_run.groupby(["line", "x"], sort=False)["y"].agg(["mean", "std", "count"])
+    stat = stat.reset_index()
+    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    for name, rows in stat.groupby("line", sort=False):
+        rows = rows.sort_values("x", kind="stable")
+        n = rows["count"].to_numpy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            crit = stats.t.ppf((1.0 + confidence) / 2.0, np.where(n > 1, n - 1, np.nan))
+            half = crit * rows["std"].to_numpy() / np.sqrt(n)
+        ax.errorbar(rows["x"].to_numpy(), rows["mean"].to_numpy(), yerr=half, marker="o",
+                    capsize=3, linewidth=1.5, label=str(name))
+    if x_col is not None:
+        ax.set_xlabel(x_col)
+    else:
+        ax.set_xticks(range(len(categories)))
+        ax.set_xticklabels(categories, fontsize="small")
+    ax.set_ylabel(ylabel)
+    if logy:
+        ax.set_yscale("log")
+    if title is not None:
+        ax.set_title(title)
+    ax.legend(loc="best", frameon=False, fontsize="small")
     ax.grid(True, alpha=0.3)
     if path is not None:
         path = Path(path)

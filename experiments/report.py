@@ -1,12 +1,22 @@
-"""Tables, tests and figures of one experiment, written next to its data."""
+"""Tables, tests and figures of one experiment, written next to its data.
+
+:func:`write_report` is what a runner writes as it finishes. :func:`report_results` and
+:func:`plot_results` read any result directory afterwards (whichever experiment wrote it, a
+sweep included: they read its manifest) and write ``report.md``, ``report.csv``,
+``report-tests.csv``, ``curves.png`` and, where there is more than one condition to compare
+(sweep points, γ, advice, ...), ``points.png``.
+"""
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+from scipy import stats
 
-from experiments.plots import plot_learning_curves
+from experiments.plots import plot_learning_curves, plot_points
 from experiments.statistics import (
     format_mean_se,
     paired_tests,
@@ -16,7 +26,20 @@ from experiments.statistics import (
 )
 from experiments.store import atomic_write_text
 
-__all__ = ["findings", "write_report"]
+__all__ = [
+    "MEASURES",
+    "findings",
+    "holm",
+    "plot_results",
+    "prepare_results",
+    "report_results",
+    "write_report",
+]
+
+#: Record columns that are measurements of an episode; every other column (but ``task``,
+#: ``point``, ``run``, ``episode``) is a condition: the variant, a swept field, γ, ...
+MEASURES = ("steps", "return", "shaping", "truncated", "team_steps")
+_NOT_CONDITIONS = ("task", "point", "run", "episode", "agent")
 
 
 def findings(
@@ -107,3 +130,259 @@ def write_report(
     text = "\n".join(parts)
     atomic_write_text(out / "summary.md", text)
     return text
+
+
+# ----------------------------------------------------------------------------- any directory
+
+
+def _fmt(value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _label(groups, key) -> str:
+    return ", ".join(f"{c}={_fmt(v)}" for c, v in zip(groups, key, strict=True))
+
+
+def prepare_results(path: str | Path, value: str = "steps"):
+    """A result directory's tidy frame, ready for the statistics, and its condition columns.
+
+    Multi-agent records (an ``agent`` column) become team rows
+    (:func:`experiments.multi_agent.team_frame`). The *groups* are the columns whose values
+    make a condition to compare across: a sweep's swept fields (from its manifest), otherwise
+    every condition but the variant (γ, advice, ...). Conditions that are neither (e.g. γ
+    inside a sweep's point) join the ``variant`` label, ``"Base (gamma=0.8)"``.
+
+    Returns:
+        ``(frame, groups, manifest)``: the frame with columns groups, ``variant``, ``run``,
+        ``episode`` and the measures; the group columns; the manifest (``experiment``,
+        ``config``, ...).
+
+    Raises:
+        experiments.store.NotAResultDirectoryError: ``path`` is not a result directory.
+        ValueError: ``value`` is not a numeric column of the records.
+    """
+    from experiments.store import load_results
+    from experiments.sweep import point_columns
+
+    frame = load_results(path)
+    manifest = dict(frame.attrs)
+    if frame.empty:
+        raise ValueError(f"{path} holds no finished records yet; run the command that wrote it")
+    if "agent" in frame.columns:
+        from experiments.multi_agent import team_frame
+
+        frame = team_frame(frame)
+    if value not in frame.columns or not pd.api.types.is_numeric_dtype(frame[value]):
+        numeric = [c for c in MEASURES if c in frame.columns]
+        raise ValueError(f"value: {value!r} is not a measure of these records; known: {numeric}")
+    conditions = [c for c in frame.columns
+                  if c not in MEASURES and c not in _NOT_CONDITIONS and c != value]
+    if manifest.get("experiment") == "sweep":
+        fields = [f for f, _ in manifest["config"]["grid"]]
+        groups = point_columns(frame.columns, fields)
+    else:
+        groups = [c for c in conditions if c != "variant"]
+    inner = [c for c in conditions if c not in groups and c != "variant"]
+    label = frame["variant"].astype(str) if "variant" in frame.columns else pd.Series(
+        "all", index=frame.index)
+    for c in inner:
+        label = label + f" ({c}=" + frame[c].map(_fmt) + ")"
+    measures = [c for c in frame.columns if c in MEASURES or c == value]
+    out = frame[groups].copy()
+    out["variant"] = label
+    for c in ("run", "episode", *measures):
+        out[c] = frame[c]
+    return out, groups, manifest
+
+
+def _items(frame: pd.DataFrame, groups):
+    if not groups:
+        yield (), frame
+        return
+    for key, sub in frame.groupby(groups, sort=False, dropna=False):
+        yield (key if isinstance(key, tuple) else (key,)), sub
+
+
+def holm(p) -> np.ndarray:
+    """Holm's step-down adjustment of the p-values ``p`` (family-wise error over all of them).
+
+    The k-th smallest of m becomes max over j <= k of min(1, (m - j + 1) p_(j)); NaNs are left
+    out of m and stay NaN.
+    """
+    p = np.asarray(p, dtype=float)
+    adjusted = np.full(len(p), np.nan)
+    valid = np.flatnonzero(~np.isnan(p))  # a NaN p (no variation to test) stays NaN
+    m = len(valid)
+    running = 0.0
+    for rank, i in enumerate(valid[np.argsort(p[valid], kind="stable")]):
+        running = max(running, min(1.0, (m - rank) * p[i]))  # p_(k) (m - k + 1), monotone
+        adjusted[i] = running
+    return adjusted
+
+
+def _report_tests(frame: pd.DataFrame, groups, value: str, paired_across: bool, alpha: float):
+    rows = []
+    for key, sub in _items(frame, groups):
+        if sub["variant"].nunique() >= 2 and sub["run"].nunique() >= 2:
+            for r in paired_tests(sub, value=value).itertuples(index=False):
+                rows.append({"comparison": "variants", "at": _label(groups, key),
+                             "a": r.variant_a, "b": r.variant_b, "test": "paired t",
+                             "of": f"per-run sum of {value}", "mean_diff": r.mean_diff,
+                             "t": r.t, "p": r.p, "n": r.n})
+    if groups:
+        for variant, sub in frame.groupby("variant", sort=False):
+            per_run = {_label(groups, key): part.groupby("run")[value].mean().astype(float)
+                       for key, part in _items(sub, groups)}
+            for a, b in itertools.combinations(per_run, 2):
+                xa, xb = per_run[a], per_run[b]
+                if paired_across and xa.index.equals(xb.index) and len(xa) >= 2:
+                    res, test, n = stats.ttest_rel(xa, xb), "paired t", len(xa)
+                    diff = float(np.mean(xa.to_numpy() - xb.to_numpy()))
+                elif len(xa) >= 2 and len(xb) >= 2:
+                    res, test, n = stats.ttest_ind(xa, xb, equal_var=False), "Welch t", len(xa)
+                    diff = float(xa.mean() - xb.mean())
+                else:
+                    continue
+                rows.append({"comparison": "points", "at": str(variant), "a": a, "b": b,
+                             "test": test, "of": f"per-run mean of {value}", "mean_diff": diff,
+                             "t": float(res.statistic), "p": float(res.pvalue), "n": n})
+    columns = ["comparison", "at", "a", "b", "test", "of", "mean_diff", "t", "p", "p_holm",
+               "significant", "n"]
+    tests = pd.DataFrame(rows, columns=[c for c in columns if c not in ("p_holm", "significant")])
+    tests["p_holm"] = holm(tests["p"].to_numpy()) if len(tests) else []
+    tests["significant"] = tests["p_holm"] < alpha
+    return tests[columns]
+
+
+def _shown_tests(tests: pd.DataFrame) -> pd.DataFrame:
+    return tests.drop(columns=["comparison", "of", "significant"]).assign(
+        mean_diff=tests.mean_diff.map(lambda x: f"{x:.1f}"),
+        t=tests.t.map(lambda x: f"{x:.2f}"),
+        p=tests.p.map(lambda x: f"{x:.2g}"),
+        p_holm=tests.p_holm.map(lambda x: f"{x:.2g}"),
+    ).rename(columns={"p_holm": "p (Holm)"})
+
+
+def report_results(
+    path: str | Path, out: str | Path | None = None, value: str = "steps", windows=None,
+    alpha: float = 0.05,
+) -> str:
+    """Write the tables and tests of any result directory: ``report.md``, ``report.csv``,
+    ``report-tests.csv``.
+
+    ``report.csv`` has one row per (group, variant) (see :func:`prepare_results`): mean and
+    standard error over runs of each run's mean ``value`` per episode window
+    (:func:`experiments.statistics.summary_table`). ``report-tests.csv`` holds the paired
+    t-tests between the variants of each group on per-run sums (the paper's test), and between
+    the groups (sweep points) for each variant on per-run means: paired t where the runs share
+    their seeds, Welch's t where a point changes ``seed`` or ``runs``. ``p_holm`` is Holm's
+    adjustment over all tests of the report, and ``significant`` is ``p_holm < alpha``.
+
+    Args:
+        path: The result directory.
+        out: Where to write (default: ``path``; the runners' own files keep their names).
+        value: The measure summarised (``steps``, ``return``, ``shaping``).
+        windows: Episode windows (default: overall, first 10, last 10).
+        alpha: Significance level (family-wise, by Holm's method).
+
+    Returns:
+        The markdown text of ``report.md``.
+    """
+    frame, groups, manifest = prepare_results(path, value)
+    out = Path(path if out is None else out)
+    config = manifest.get("config") or {}
+    experiment = manifest.get("experiment") or "result"
+    parts = []
+    if experiment == "sweep":
+        fields = [f for f, _ in config["grid"]]
+        parts += [f"# Sweep of {config['result']} over {', '.join(fields)}: {value} per episode",
+                  ""]
+        parts += ["Grid: " + "; ".join(
+            f"{f} = {', '.join(map(_fmt_grid, vs))}" for f, vs in config["grid"]), ""]
+        parts += ["Base configuration: " + ", ".join(
+            f"{k} = {v}" for k, v in config["base"].items()), ""]
+        paired = not {"seed", "runs"} & set(fields)
+    else:
+        parts += [f"# {experiment}: {value} per episode", ""]
+        parts += ["Configuration: " + ", ".join(f"{k} = {v}" for k, v in config.items()), ""]
+        paired = True
+    tables = []
+    for key, sub in _items(frame, groups):
+        table = summary_table(sub, value=value, windows=windows).reset_index()
+        for i, (c, v) in enumerate(zip(groups, key, strict=True)):
+            table.insert(i, c, v)
+        tables.append(table)
+    summary = pd.concat(tables, ignore_index=True)
+    atomic_write_text(out / "report.csv", summary.to_csv(index=False))
+    tests = _report_tests(frame, groups, value, paired, alpha)
+    atomic_write_text(out / "report-tests.csv", tests.to_csv(index=False))
+    parts += [f"## {value.capitalize()} per episode (mean ± standard error over runs)", ""]
+    shown = format_mean_se(summary)
+    for c in groups:
+        shown[c] = summary[c].map(_fmt)
+    parts += [to_markdown(shown, index=False), ""]
+    within = tests[tests.comparison == "variants"]
+    across = tests[tests.comparison == "points"]
+    what = "point" if experiment == "sweep" else ("condition" if groups else "directory")
+    if len(within):
+        parts += [f"## Paired t-tests between the variants of each {what} "
+                  f"(per-run sums of {value})", "", to_markdown(_shown_tests(within), index=False),
+                  ""]
+    if len(across):
+        kind = "paired" if paired else "Welch's"
+        parts += [f"## {kind.capitalize()} t-tests between the {what}s, per variant (per-run "
+                  f"means of {value})", "", to_markdown(_shown_tests(across), index=False), ""]
+    if len(tests):
+        parts += [f"p (Holm): Holm's adjustment over all {len(tests)} tests; "
+                  f"{int(tests.significant.sum())} significant at {alpha:g}.", ""]
+    else:
+        parts += ["(No tests: they need two runs and two variants or points to compare.)", ""]
+    text = "\n".join(parts)
+    atomic_write_text(out / "report.md", text)
+    return text
+
+
+def _fmt_grid(value) -> str:
+    if isinstance(value, list):
+        return "+".join(map(_fmt_grid, value))
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return _fmt(value)
+
+
+def plot_results(
+    path: str | Path, out: str | Path | None = None, value: str = "steps", logy: bool = False,
+) -> list[Path]:
+    """Write the figures of any result directory: ``curves.png`` and, where it has more than
+    one group to compare (sweep points, γ, ...), ``points.png``.
+
+    ``curves.png`` holds every (group, variant)'s learning curve
+    (:func:`experiments.plots.plot_learning_curves`); ``points.png`` each variant's mean with
+    its 95% interval per group (:func:`experiments.plots.plot_points`).
+
+    Returns:
+        The paths written.
+    """
+    frame, groups, manifest = prepare_results(path, value)
+    out = Path(path if out is None else out)
+    config = manifest.get("config") or {}
+    name = (f"Sweep of {config.get('result')}" if manifest.get("experiment") == "sweep"
+            else str(manifest.get("experiment") or "result"))
+    keys = [k for k, _ in _items(frame, groups)]
+    curves = frame
+    if len(keys) > 1:
+        labels = [_label(groups, k) for k in keys]
+        where = {k: lab for k, lab in zip(keys, labels, strict=True)}
+        group_label = pd.Series([where[tuple(r)] for r in
+                                 frame[groups].itertuples(index=False, name=None)],
+                                index=frame.index)
+        curves = frame.assign(variant=group_label + " | " + frame["variant"])
+    written = [out / "curves.png"]
+    plot_learning_curves(curves, path=written[0], value=value, logy=logy,
+                         title=f"{name}: {value} per episode", ylabel=f"{value} per episode")
+    if len(keys) > 1:
+        written.append(out / "points.png")
+        plot_points(frame, groups, path=written[1], value=value, logy=logy,
+                    title=f"{name}: mean {value} per episode, 95% interval",
+                    ylabel=f"mean {value} per episode")
+    return written
