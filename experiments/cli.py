@@ -1,11 +1,14 @@
-"""The command line: ``advice reproduce``, ``advice list``, ``advice benchmark``."""
+"""The command line: ``advice reproduce``, ``run``, ``sweep``, ``report``, ``plot``, ``list``,
+``benchmark``."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import sys
+import tomllib
 from importlib import resources
+from pathlib import Path
 from typing import get_type_hints
 
 from experiments.cart_pole import CartPoleConfig
@@ -28,7 +31,8 @@ RESULTS = {
     "multi-cart-pole": (MultiCartPoleConfig, "multi-cart-pole.toml",
                         "experiments.multi_agent:reproduce_multi_cart_pole"),
 }
-#: Results whose runner takes ``workers`` (independent tasks in parallel processes).
+#: Results whose runner takes ``workers`` (independent tasks in parallel processes); the
+#: CLI asks the runners themselves (their signature), this set is kept for reference.
 PARALLEL = {"table-1", "gamma-sweep", "sensitivity"}
 
 
@@ -65,17 +69,126 @@ def _load(target: str):
     return getattr(__import__(module, fromlist=[attr]), attr)
 
 
-def _reproduce(args) -> int:
-    cls, filename, runner = RESULTS[args.result]
+def _takes(result: str, parameter: str) -> bool:
+    """Whether ``result``'s runner takes ``parameter`` (e.g. ``workers``)."""
+    import inspect
+
+    return parameter in inspect.signature(_load(RESULTS[result][2])).parameters
+
+
+def _config_from_args(args):
+    """The config of ``args.result``: its TOML (``--config`` or the shipped one), then options."""
+    cls, filename, _ = RESULTS[args.result]
     overrides = {f.name: getattr(args, f.name, None) for f in dataclasses.fields(cls)}
     path = args.config or resources.files("experiments") / "configs" / filename
-    config = load_toml(cls, path, **overrides)
+    return load_toml(cls, path, **overrides)
+
+
+def _where(args) -> dict:
+    """``workers``, ``backend`` and ``address`` as given (unset ones left out)."""
+    out = {"backend": args.backend, "address": args.address}
+    if getattr(args, "workers", None) is not None:
+        out["workers"] = args.workers
+    return out
+
+
+def _reproduce(args) -> int:
+    from experiments.sweep import run_result
+
+    config = _config_from_args(args)
     out = args.out or f"results/{args.result}"
-    kwargs = {"workers": args.workers} if args.result in PARALLEL else {}
-    _load(runner)(config, out=out, progress=None if not args.quiet else False, **kwargs)
-    print((__import__("pathlib").Path(out) / "summary.md").read_text())
+    run_result(args.result, config, out=out, progress=None if not args.quiet else False,
+               **_where(args))
+    print((Path(out) / "summary.md").read_text())
     print(f"Results written to {out}/ (episodes.csv, summary.md, summary.csv, tests.csv, PNG).")
     return 0
+
+
+def _sweep(args) -> int:
+    from experiments.sweep import run_sweep
+
+    if not args.grid:
+        raise ValueError("sweep: give at least one --grid FIELD=V1,V2,... (like gamma=0.4,0.8)")
+    out = args.out or f"results/sweep-{args.result}"
+    run_sweep(args.result, list(args.grid), base=_config_from_args(args), out=out,
+              progress=None if not args.quiet else False, **_where(args))
+    print((Path(out) / "report.md").read_text())
+    print(f"Sweep written to {out}/ (records/, report.md, report.csv, report-tests.csv, "
+          "curves.png, points.png).")
+    return 0
+
+
+def _run(args) -> int:
+    """Run a TOML file: its ``result`` key names the result; a ``[grid]`` table makes a sweep."""
+    from experiments.config import from_dict
+    from experiments.sweep import result_entry, run_result, run_sweep
+
+    path = Path(args.file)
+    if not path.is_file():
+        raise ValueError(f"run: no such config file {str(path)!r}")
+    with open(path, "rb") as fh:
+        data = tomllib.load(fh)
+    result = data.pop("result", None)
+    if args.result and result and args.result != result:
+        raise ValueError(f"run: {path.name} names result {result!r} but --result is "
+                         f"{args.result!r}; give one")
+    result = args.result or result
+    if not result:
+        raise ValueError(f"run: {path.name} names no result; add a top-level line like "
+                         f"result = \"table-1\" or pass --result (known: {', '.join(RESULTS)})")
+    cls, filename, _ = result_entry(result)
+    grid = data.pop("grid", None)
+    if grid is not None and not isinstance(grid, dict):
+        raise ValueError(f"run: grid must be a table of field = [values]; got {grid!r}")
+    base = dict(tomllib.loads((resources.files("experiments") / "configs" / filename)
+                              .read_text()))
+    base.update(data)
+    config = from_dict(cls, base)
+    out = args.out or f"results/{path.stem}"
+    progress = None if not args.quiet else False
+    if grid is not None:
+        run_sweep(result, grid, base=config, out=out, progress=progress, **_where(args))
+        print((Path(out) / "report.md").read_text())
+    else:
+        run_result(result, config, out=out, progress=progress, **_where(args))
+        summary = Path(out) / "summary.md"
+        if summary.exists():
+            print(summary.read_text())
+    print(f"Results written to {out}/.")
+    return 0
+
+
+def _report(args) -> int:
+    from experiments.report import report_results
+
+    print(report_results(args.directory, out=args.out, value=args.value))
+    print(f"Report written to {args.out or args.directory}/ (report.md, report.csv, "
+          "report-tests.csv).")
+    return 0
+
+
+def _plot(args) -> int:
+    from experiments.report import plot_results
+
+    for path in plot_results(args.directory, out=args.out, value=args.value, logy=args.logy):
+        print(f"Figure written to {path}")
+    return 0
+
+
+def _where_options(parser: argparse.ArgumentParser, workers: bool = True) -> None:
+    """``--workers``, ``--backend``, ``--address``: where the tasks run."""
+    from experiments.parallel import BACKENDS
+
+    if workers:
+        parser.add_argument("--workers", type=int, default=None,
+                            help="worker processes, or tasks at a time on a cluster (default 1: "
+                            "tasks in turn, each agent on all cores)")
+    parser.add_argument("--backend", choices=sorted(BACKENDS), default="local",
+                        help="where the tasks run: local processes (default), an existing Dask "
+                        "cluster, or Ray")
+    parser.add_argument("--address", default=None,
+                        help="the Dask scheduler (tcp://HOST:8786, required for dask) or Ray "
+                        "head (optional)")
 
 
 def _list(args) -> int:
@@ -100,7 +213,8 @@ def main(argv=None) -> int:
     """Entry point of the ``advice`` command."""
     parser = argparse.ArgumentParser(
         prog="advice",
-        description="Potential-based advice (Harutyunyan et al. 2015): reproduce, list, bench.",
+        description="Potential-based advice (Harutyunyan et al. 2015): reproduce, run, sweep, "
+        "report, plot, list, benchmark.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="reproduce a result of the paper")
@@ -110,12 +224,49 @@ def main(argv=None) -> int:
         p.add_argument("--out", help=f"output directory (default results/{name})")
         p.add_argument("--config", help="a TOML config file (default: the shipped one)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
-        if name in PARALLEL:
-            p.add_argument("--workers", type=int, default=None,
-                           help="worker processes (default 1: tasks in turn, each agent "
-                           "on all cores)")
+        _where_options(p, workers=_takes(name, "workers"))
         _config_options(p, cls)
     rep.set_defaults(func=_reproduce)
+    swp = sub.add_parser("sweep", help="sweep a result over a grid of config values")
+    swp_sub = swp.add_subparsers(dest="result", required=True)
+    for name, (cls, filename, _) in RESULTS.items():
+        p = swp_sub.add_parser(
+            name, help=f"sweep {name} (config {filename})",
+            description=f"Sweep {name} over the Cartesian product of --grid values; the other "
+            "options set the base configuration every point starts from.",
+        )
+        p.add_argument("--grid", action="append", metavar="FIELD=V1,V2,...", default=[],
+                       help="a config field and its values (repeat for more fields; a tuple "
+                       "value joins its items with '+', e.g. variants=base+static-pb,pies)")
+        p.add_argument("--out", help=f"output directory (default results/sweep-{name})")
+        p.add_argument("--config", help="the base TOML config file (default: the shipped one)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        _where_options(p)
+        _config_options(p, cls)
+    swp.set_defaults(func=_sweep)
+    run = sub.add_parser(
+        "run", help="run a TOML config file (its result = \"...\" key names the result; a "
+        "[grid] table of field = [values] makes it a sweep)",
+    )
+    run.add_argument("file", help="the TOML file")
+    run.add_argument("--result", choices=list(RESULTS), default=None,
+                     help="the result, if the file has no result key")
+    run.add_argument("--out", help="output directory (default results/<file name>)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    _where_options(run)
+    run.set_defaults(func=_run)
+    for command, func, what in (
+        ("report", _report, "tables (markdown and CSV) with the statistical tests"),
+        ("plot", _plot, "PNG figures (learning curves; points compared)"),
+    ):
+        p = sub.add_parser(command, help=f"{what} from a result directory (any experiment's)")
+        p.add_argument("directory", help="a result directory (holds manifest.json, records/)")
+        p.add_argument("--out", help="where to write (default: the directory itself)")
+        p.add_argument("--value", default="steps",
+                       help="the measure: steps (default), return or shaping")
+        if command == "plot":
+            p.add_argument("--logy", action="store_true", help="logarithmic y axis")
+        p.set_defaults(func=func)
     lst = sub.add_parser("list", help="list the registered signals, potentials, methods")
     lst.set_defaults(func=_list)
     sub.add_parser(
@@ -131,7 +282,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, TypeError, RuntimeError) as exc:
+    except (ValueError, TypeError, RuntimeError, ImportError, OSError) as exc:
         print(f"advice: error: {exc}", file=sys.stderr)
         return 2
 
