@@ -131,7 +131,13 @@ class CartPoleConfig:
         check_int("runs", self.runs, low=1)
         check_int("episodes", self.episodes, low=1)
         object.__setattr__(self, "variants", tuple(self.variants))
-        object.__setattr__(self, "best_gammas", tuple(float(g) for g in self.best_gammas))
+        try:
+            gammas = tuple(float(g) for g in self.best_gammas)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"best_gammas must be numbers, one per variant; got {self.best_gammas!r}"
+            ) from None
+        object.__setattr__(self, "best_gammas", gammas)
         object.__setattr__(self, "tiling", tuple(self.tiling))
         allowed = CART_POLE_VARIANTS + EXTRA_VARIANTS
         for v in self.variants:
@@ -142,13 +148,16 @@ class CartPoleConfig:
                     f"variants: unknown variant {v!r}{hint}; "
                     f"allowed: {', '.join(allowed)}"
                 )
+        if not self.variants or len(set(self.variants)) != len(self.variants):
+            raise ValueError(f"variants must be distinct names, at least one; got {self.variants}")
         if len(self.best_gammas) != len(self.variants):
             raise ValueError(
                 f"best_gammas must give one γ per variant ({len(self.variants)}); "
                 f"got {len(self.best_gammas)}"
             )
-        for g in (*self.best_gammas, self.base_gamma):
-            check_number("gamma", g, 0.0, 1.0)
+        for i, g in enumerate(self.best_gammas):
+            check_number(f"best_gammas[{i}]", g, 0.0, 1.0)
+        check_number("base_gamma", self.base_gamma, 0.0, 1.0)
         check_number("lam", self.lam, 0.0, 1.0)
         check_number("phi_lambda", self.phi_lambda, 0.0, 1.0)
         check_int("xi_episodes", self.xi_episodes, low=1)
@@ -167,6 +176,11 @@ class CartPoleConfig:
         check_choice("integrator", self.integrator, INTEGRATORS)
         check_number("time_step", self.time_step, 0.0, None, low_open=True)
         check_number("force", self.force, 0.0, None, low_open=True)
+        check_number("drop_penalty", self.drop_penalty)
+        if not isinstance(self.divide_by_tilings, (bool, np.bool_)):
+            raise ValueError(
+                f"divide_by_tilings must be True or False; got {self.divide_by_tilings!r}"
+            )
         check_int("max_steps", self.max_steps, low=1)
         check_int("seed", self.seed, low=0)
 

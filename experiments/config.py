@@ -12,19 +12,38 @@ import difflib
 import hashlib
 import inspect
 import json
+import math
 import textwrap
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, get_args, get_origin, get_type_hints
 
-from advice.validation import check_int, check_number
+from advice.schedules import EVERY, FORMS
+from advice.validation import check_choice, check_int, check_number
 
-__all__ = ["GridFigureConfig", "field_docs", "from_dict", "load_toml", "config_hash"]
+__all__ = [
+    "ConfigError",
+    "ConfigTypeError",
+    "GridFigureConfig",
+    "field_docs",
+    "from_dict",
+    "load_toml",
+    "config_hash",
+]
 
 GRID_VARIANTS = (
     "base", "non-pb-advice", "dynamic-pb-vf", "static-pb", "myopic-pb", "corrected-dpba", "pies",
 )
+
+
+class ConfigError(ValueError):
+    """A configuration value or key that is not allowed; the message names the field."""
+
+
+class ConfigTypeError(ConfigError, TypeError):
+    """A configuration value of the wrong type (e.g. text where a number belongs)."""
 
 
 @dataclass(frozen=True)
@@ -81,6 +100,8 @@ class GridFigureConfig:
         check_number("static_scale", self.static_scale)
         check_int("xi_episodes", self.xi_episodes, low=1)
         check_int("seed", self.seed, low=0)
+        check_choice("alpha_every", self.alpha_every, EVERY)
+        check_choice("alpha_form", self.alpha_form, FORMS)
         object.__setattr__(self, "variants", tuple(self.variants))
         if not self.variants:
             raise ValueError(f"variants must name at least one of {', '.join(GRID_VARIANTS)}")
@@ -91,6 +112,9 @@ class GridFigureConfig:
                 raise ValueError(
                     f"variants: unknown variant {v!r}{hint}; allowed: {', '.join(GRID_VARIANTS)}"
                 )
+        repeated = sorted({v for v in self.variants if self.variants.count(v) > 1})
+        if repeated:
+            raise ValueError(f"variants must be distinct; repeated: {', '.join(repeated)}")
 
 
 def field_docs(cls) -> dict[str, str]:
@@ -110,31 +134,115 @@ def field_docs(cls) -> dict[str, str]:
     return docs
 
 
+def _show(value) -> str:
+    """A short repr of a (possibly huge) value for an error message."""
+    try:
+        text = repr(value)
+    except ValueError:  # e.g. an int of more digits than Python converts to text
+        text = f"<{type(value).__name__} too large to show>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _number_text(value):
+    """``value``, or the float a text of a number stands for."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def _check_value(where: str, name: str, hint, value):
+    """``value`` as field ``name`` of type ``hint`` holds it, or ConfigError naming the field."""
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigTypeError(f"{where}: {name} must be true or false; got {_show(value)}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigTypeError(f"{where}: {name} must be an integer; got {_show(value)}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigTypeError(f"{where}: {name} must be a number; got {_show(value)}")
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ConfigError(
+                f"{where}: {name} must be a finite number; got {_show(value)} (too large)"
+            ) from None
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: {name} must be a finite number; got {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigTypeError(f"{where}: {name} must be text; got {_show(value)}")
+        return value
+    if get_origin(hint) is tuple:
+        args = get_args(hint)
+        item = args[0] if len(args) == 2 and args[1] is Ellipsis else None
+        kind = {str: "names", float: "numbers", int: "integers"}.get(item, "values")
+        if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+            raise ConfigTypeError(
+                f"{where}: {name} must be a list of {kind}; got {_show(value)}"
+            )
+        if not value:
+            raise ConfigError(f"{where}: {name} must hold at least one value; got an empty list")
+        if item is None:
+            return tuple(value)
+        if item is float:  # the command line gives "0.8,0.99" as text
+            value = [_number_text(v) for v in value]
+        out = tuple(_check_value(where, f"{name}[{i}]", item, v) for i, v in enumerate(value))
+        if item is str:
+            repeated = sorted({v for v in out if out.count(v) > 1})
+            if repeated:
+                raise ConfigError(
+                    f"{where}: {name} must be distinct; repeated: {', '.join(repeated)}"
+                )
+        return out
+    return value
+
+
 def from_dict(cls, data: dict[str, Any]):
-    """Build config ``cls`` from plain data; unknown keys are named with the closest known one."""
+    """Build config ``cls`` from plain data (TOML, JSON, CLI options).
+
+    Every problem ends in a :class:`ConfigError` (a ``ValueError``; :class:`ConfigTypeError`,
+    also a ``TypeError``, for values of the wrong type) whose message names the class and the
+    field, the value given and what is allowed; unknown keys are named with the closest known.
+    """
+    where = cls.__name__
+    if not isinstance(data, Mapping):
+        raise ConfigTypeError(
+            f"{where}: a config must be a table of field = value; got {_show(data)}"
+        )
     names = [f.name for f in dataclasses.fields(cls)]
     for key in data:
         if key not in names:
-            close = difflib.get_close_matches(key, names, n=1)
+            close = difflib.get_close_matches(str(key), names, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ValueError(
-                f"{cls.__name__}: unknown field {key!r}{hint} Known: {', '.join(names)}"
+            raise ConfigError(
+                f"{where}: unknown field {_show(key)}{hint} Known: {', '.join(names)}"
             )
     hints = get_type_hints(cls)
-    values = {}
-    for key, value in data.items():
-        if str(hints[key]).startswith("tuple") and isinstance(value, list):
-            value = tuple(value)
-        if hints[key] is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        values[key] = value
-    return cls(**values)
+    values = {key: _check_value(where, key, hints[key], value) for key, value in data.items()}
+    try:
+        return cls(**values)
+    except ConfigError:
+        raise
+    except TypeError as exc:
+        raise ConfigTypeError(f"{where}: {exc}") from exc
+    except ValueError as exc:
+        raise ConfigError(f"{where}: {exc}") from exc
 
 
 def load_toml(cls, path: str | Path, **overrides):
     """Load config ``cls`` from a TOML file, then apply ``overrides``."""
     with open(path, "rb") as fh:
-        data = tomllib.load(fh)
+        try:
+            data = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{cls.__name__}: {path} is not valid TOML: {exc}") from exc
     data.update({k: v for k, v in overrides.items() if v is not None})
     return from_dict(cls, data)
 

@@ -80,6 +80,8 @@ class CounterexampleConfig:
                 raise ValueError(
                     f"variants: unknown variant {v!r}; allowed: {', '.join(INVARIANCE_VARIANTS)}"
                 )
+        if not self.variants or len(set(self.variants)) != len(self.variants):
+            raise ValueError(f"variants must be distinct names, at least one; got {self.variants}")
 
 
 def run_counterexample_task(config: CounterexampleConfig, advice: str, variant: str):

@@ -1,0 +1,209 @@
+"""Generated bad configs: every one ends in the library's own error, naming the field.
+
+For every config class the CLI reproduces a result with, hypothesis draws one bad entry at a
+time (a wrong type, a number out of range, NaN or infinity, an unknown key or name, an empty or
+repeated list, a list of the wrong length) and passes it through :func:`from_dict`, as a TOML
+file or the command line would. Each must raise :class:`ConfigError` (a ``ValueError``; also a
+``TypeError`` for wrong types) whose message names the field, never an error from inside
+numpy, joblib or pandas.
+"""
+
+import dataclasses
+import math
+from importlib import resources
+from typing import get_type_hints
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from advice.schedules import EVERY, FORMS
+from envs.cart_pole import INTEGRATORS
+from experiments.cli import RESULTS
+from experiments.config import ConfigError, ConfigTypeError, from_dict, load_toml
+from experiments.multi_agent import ADVISED
+
+CLASSES = list(dict.fromkeys(cls for cls, _, _ in RESULTS.values()))
+
+#: Fields in [0, 1], and fields that must be > 0, in any class that has them.
+UNIT = {"gamma", "base_gamma", "epsilon", "alpha", "tau", "beta", "nu", "lam", "phi_lambda"}
+POSITIVE = {"alpha", "tau", "beta", "time_step", "force"}
+#: Integer fields that may be 0 (all others must be >= 1).
+NATURAL = {"seed", "hash_size"}
+CHOICES = {"alpha_every": EVERY, "alpha_form": FORMS, "traces": ("replacing", "accumulating"),
+           "integrator": INTEGRATORS, "advised": ADVISED}
+#: The names each list-of-names field allows.
+NAMES = {"tiling": ("x", "x_dot", "xi", "xi_dot")}
+#: The fields that must give one value per variant.
+PER_VARIANT = {"best_gammas", "gammas"}
+
+not_a_number = st.one_of(
+    st.none(), st.booleans(), st.text(max_size=5), st.lists(st.integers(), max_size=2),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=1),
+)
+non_finite = st.sampled_from([math.nan, math.inf, -math.inf])
+
+
+def bad_int(name):
+    low = 0 if name in NATURAL else 1
+    return st.one_of(
+        st.integers(max_value=low - 1),
+        st.floats(allow_nan=True),  # 3.0 is not an integer either
+        not_a_number.filter(lambda v: not isinstance(v, int) or isinstance(v, bool)),
+        st.just(2**70 * -1),
+    )
+
+
+def bad_float(name, cls):
+    options = [not_a_number, non_finite, st.integers(min_value=10**309, max_value=10**320)]
+    if name in UNIT:
+        options += [st.floats(min_value=1.0, exclude_min=True, allow_infinity=False),
+                    st.floats(max_value=0.0, exclude_max=True, allow_infinity=False)]
+    if name in POSITIVE or (cls.__name__ == "CounterexampleConfig" and name == "gamma"):
+        options.append(st.floats(max_value=0.0, allow_infinity=False))
+    return st.one_of(options)
+
+
+def bad_str(name):
+    allowed = CHOICES[name]
+    return st.one_of(
+        st.text(max_size=12).filter(lambda v: v not in allowed),
+        st.sampled_from([a.upper() for a in allowed] + [a + " " for a in allowed]),
+        st.integers(), st.none(), st.lists(st.sampled_from(allowed), min_size=1, max_size=2),
+    )
+
+
+def bad_bool():
+    return st.one_of(st.integers(), st.text(max_size=5), st.none(), st.floats())
+
+
+def bad_names(name, default):
+    allowed = NAMES.get(name, default)
+    unknown = st.text(max_size=15).filter(lambda v: v not in allowed)
+    return st.one_of(
+        st.just([]), st.just(()),
+        st.sampled_from(allowed),  # one name, not a list of names
+        st.lists(unknown, min_size=1, max_size=3),
+        st.lists(st.sampled_from(allowed), min_size=1, max_size=2).map(lambda v: v + v[:1]),
+        st.lists(st.one_of(st.integers(), st.none(), st.floats()), min_size=1, max_size=2),
+        st.integers(), st.none(),
+    )
+
+
+def bad_numbers(name, default):
+    n = len(default)
+    return st.one_of(
+        st.just([]),
+        st.lists(st.floats(0, 1), min_size=1, max_size=8).filter(lambda v: len(v) != n),
+        st.lists(st.floats(min_value=1.0, exclude_min=True, allow_infinity=False),
+                 min_size=n, max_size=n),
+        st.lists(non_finite, min_size=n, max_size=n),
+        st.lists(st.one_of(st.text(max_size=4).filter(lambda t: not _numeric(t)), st.none(),
+                           st.booleans()), min_size=n, max_size=n),
+        st.floats(0, 1), st.text(max_size=5),
+    )
+
+
+def _numeric(text):
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def bad_value(cls, name):
+    """Values field ``name`` of ``cls`` must refuse."""
+    field = {f.name: f for f in dataclasses.fields(cls)}[name]
+    hint, default = get_type_hints(cls)[name], field.default
+    if hint is int:
+        return bad_int(name)
+    if hint is float:
+        return bad_float(name, cls)
+    if hint is str:
+        return bad_str(name)
+    if hint is bool:
+        return bad_bool()
+    if hint == tuple[str, ...]:
+        return bad_names(name, default)
+    if hint == tuple[float, ...]:
+        return bad_numbers(name, default)
+    raise AssertionError(f"no bad values for {cls.__name__}.{name}: {hint}")
+
+
+FIELDS = [(cls, f.name) for cls in CLASSES for f in dataclasses.fields(cls)]
+
+
+def test_every_field_has_a_strategy():
+    for cls in CLASSES:
+        for f in dataclasses.fields(cls):
+            hint = get_type_hints(cls)[f.name]
+            assert hint in (int, float, str, bool, tuple[str, ...], tuple[float, ...]), f
+            if hint is str:
+                assert f.name in CHOICES, f"{cls.__name__}.{f.name}: list its allowed values"
+
+
+def check_refused(cls, data, field):
+    with pytest.raises(ConfigError) as info:
+        from_dict(cls, data)
+    message = str(info.value)
+    assert field in message, message
+    assert message.startswith(cls.__name__), message
+    assert type(info.value).__module__ == "experiments.config"
+
+
+@pytest.mark.parametrize(("cls", "name"), FIELDS, ids=[f"{c.__name__}.{n}" for c, n in FIELDS])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_bad_value_ends_in_our_error_naming_the_field(cls, name, data):
+    """About 900 bad values in all: 8 per field of every class."""
+    check_refused(cls, {name: data.draw(bad_value(cls, name))}, name)
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
+@settings(max_examples=20, deadline=None)
+@given(data=st.data())
+def test_unknown_key_is_named(cls, data):
+    names = {f.name for f in dataclasses.fields(cls)}
+    key = data.draw(st.one_of(st.text(min_size=1, max_size=12), st.integers())
+                    .filter(lambda k: k not in names))
+    check_refused(cls, {key: 1}, repr(key))
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
+def test_good_configs_still_load(cls):
+    """Defaults as plain data (lists, ints for floats) and every shipped TOML file load."""
+    plain = {k: list(v) if isinstance(v, tuple) else v
+             for k, v in dataclasses.asdict(cls()).items()}
+    assert from_dict(cls, plain) == cls()
+    for result, (c, filename, _) in RESULTS.items():
+        if c is cls:
+            path = resources.files("experiments") / "configs" / filename
+            assert isinstance(load_toml(cls, path), cls), result
+
+
+def test_examples():
+    grid = CLASSES[0]
+    with pytest.raises(ConfigTypeError, match=r"GridFigureConfig: runs must be an integer; "
+                                              r"got '3'"):
+        from_dict(grid, {"runs": "3"})
+    with pytest.raises(ConfigError, match=r"unknown field 'rnus'; did you mean 'runs'\?"):
+        from_dict(grid, {"rnus": 3})
+    with pytest.raises(ConfigError, match=r"gamma must be a finite number; got nan"):
+        from_dict(grid, {"gamma": math.nan})
+    with pytest.raises(ConfigError, match=r"variants: unknown variant 'bse' \(did you mean "
+                                          r"'base'\?\)"):
+        from_dict(grid, {"variants": ["bse"]})
+    with pytest.raises(ConfigError, match=r"variants must hold at least one value"):
+        from_dict(grid, {"variants": []})
+    with pytest.raises(ConfigTypeError, match=r"a config must be a table"):
+        from_dict(grid, [("runs", 3)])
+    cart = RESULTS["table-1"][0]
+    assert from_dict(cart, {"best_gammas": ["0.5"] * 5}).best_gammas == (0.5,) * 5  # CLI text
+
+
+def test_bad_toml_is_named(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("runs = = 3\n")
+    with pytest.raises(ConfigError, match=r"bad.toml is not valid TOML"):
+        load_toml(CLASSES[0], path)
