@@ -23,6 +23,9 @@ Functions that take the plugins' kernels (dispatchers) as arguments are compiled
 and not cached on disk: a dispatcher's type names its address, so a cached copy would never be
 found again. The leaf kernels (environments, plugins, features, random streams) are cached.
 
+The loop works on borrowed views of its arrays (:mod:`advice.borrowed`): without them numba
+would count references with some 80 atomic operations per step, more than the step costs.
+
 Every array on this path leads with the run axis; :func:`run_episodes` advances all runs, each
 with its own random stream, so a run's results do not depend on the others.
 """
@@ -32,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import literal_unroll, njit
 
+from advice.borrowed import borrowed
 from advice.methods import (
     CORRECTED_DPBA,
     DYNAMIC_PB_VF,
@@ -322,6 +326,12 @@ def _decay(alpha, t, tau, form):
     return alpha
 
 
+@njit(cache=True, inline="never")
+def _keep_alive(*arrays):
+    """Nothing: a last use that keeps ``arrays`` alive while borrowed views point into them."""
+    return None
+
+
 @njit(nogil=True)
 def run_episodes(
     env_step, env_reset, env_params, state_dim, max_steps, feat_index, feat_params, n_active,
@@ -343,17 +353,26 @@ def run_episodes(
     runs = q.shape[0]
     n_actions = q.shape[2]
     n_adv = phi.shape[1]
-    tq_e, tq_a, tq_n, tp_e, tp_a, tp_n, t_memo, t_episode = traces
+    # Borrowed views (no reference counting in the step loop): the caller holds the arrays.
+    adv, lc, env_params, feat_params = borrowed((adv, lc, env_params, feat_params))
+    alpha, alpha_t, out_steps, out_return, out_shaping, status = borrowed(
+        (alpha, alpha_t, out_steps, out_return, out_shaping, status)
+    )
+    tq_e, tq_a, tq_n, tp_e, tp_a, tp_n, t_memo, t_episode = borrowed(traces)
     for r in range(runs):
-        # This run's views, made once: a view per step would cost reference counting.
-        tr = (tq_e[r], tq_a[r], tq_n[r], tp_e[r], tp_a[r], tp_n[r], t_memo[r], t_episode[r])
-        q_r, phi_r, phi0_r, rng_r = q[r], phi[r], phi0[r], rng[r]
-        s = np.empty(state_dim)
-        s2 = np.empty_like(s)
-        idx = np.empty(n_active, dtype=np.int64)
-        idx2 = np.empty(n_active, dtype=np.int64)
-        qs = np.empty(n_actions)
-        f_out = np.zeros(n_adv)
+        # This run's views, made once.
+        tr = borrowed(
+            (tq_e[r], tq_a[r], tq_n[r], tp_e[r], tp_a[r], tp_n[r], t_memo[r], t_episode[r])
+        )
+        q_r, phi_r, phi0_r, rng_r = borrowed((q[r], phi[r], phi0[r], rng[r]))
+        floats = np.zeros(2 * state_dim + n_actions + n_adv)  # scratch: s, s', Q(s', ·), f
+        ints = np.zeros(2 * n_active, dtype=np.int64)  # scratch: active features of s, s'
+        s = borrowed(floats[:state_dim])
+        s2 = borrowed(floats[state_dim:2 * state_dim])
+        qs = borrowed(floats[2 * state_dim:2 * state_dim + n_actions])
+        f_out = borrowed(floats[2 * state_dim + n_actions:])
+        idx = borrowed(ints[:n_active])
+        idx2 = borrowed(ints[n_active:])
         for ep in range(first_episode, first_episode + n_episodes):
             if status[r] != 0:
                 break
@@ -394,6 +413,7 @@ def run_episodes(
             if every == 0:
                 alpha_t[r] += 1
                 alpha[r] = _decay(alpha[r], alpha_t[r] - 1, tau, form)
+        _keep_alive(floats, ints)  # the scratch the borrowed views point into
 
 
 @njit
