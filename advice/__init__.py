@@ -5,6 +5,7 @@ batch-first Sarsa agent that learns with them, and the registries plugins are ad
 """
 
 from advice import counterexample_signals  # noqa: F401 - registers its signals
+from advice import preference_signals  # noqa: F401 - registers its signals
 from advice.advisor import Advisor
 from advice.agent import EpisodeLog, PluginError, SarsaAgent
 from advice.features import FeatureKernel, one_hot
