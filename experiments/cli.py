@@ -30,6 +30,12 @@ RESULTS = {
                    "experiments.multi_agent:reproduce_multi_grid"),
     "multi-cart-pole": (MultiCartPoleConfig, "multi-cart-pole.toml",
                         "experiments.multi_agent:reproduce_multi_cart_pole"),
+    "multi-cart-pole-one-advised": (MultiCartPoleConfig, "multi-cart-pole-one-advised.toml",
+                                    "experiments.multi_agent:reproduce_multi_cart_pole"),
+    "preferences": (__import__("experiments.preferences").preferences.PreferenceConfig,
+                    "preferences.toml", "experiments.preferences:reproduce_preferences"),
+    "nu-sweep": (__import__("experiments.sparse_advice").sparse_advice.SparseAdviceConfig,
+                 "nu-sweep.toml", "experiments.sparse_advice:reproduce_nu_sweep"),
 }
 #: Results whose runner takes ``workers`` (independent tasks in parallel processes); the
 #: CLI asks the runners themselves (their signature), this set is kept for reference.
@@ -136,14 +142,11 @@ def _run(args) -> int:
     if not result:
         raise ValueError(f"run: {path.name} names no result; add a top-level line like "
                          f"result = \"table-1\" or pass --result (known: {', '.join(RESULTS)})")
-    cls, filename, _ = result_entry(result)
+    cls, _, _ = result_entry(result)
     grid = data.pop("grid", None)
     if grid is not None and not isinstance(grid, dict):
         raise ValueError(f"run: grid must be a table of field = [values]; got {grid!r}")
-    base = dict(tomllib.loads((resources.files("experiments") / "configs" / filename)
-                              .read_text()))
-    base.update(data)
-    config = from_dict(cls, base)
+    config = from_dict(cls, data)  # as reproduce --config: fields not given take defaults
     out = args.out or f"results/{path.stem}"
     progress = None if not args.quiet else False
     if grid is not None:
