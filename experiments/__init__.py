@@ -6,7 +6,8 @@ Public API (see each module):
   :func:`from_dict`;
 * runners: :func:`reproduce_figure_1a`, :func:`reproduce_table_1`, :func:`sweep_gamma`,
   :func:`run_sensitivity`, :func:`reproduce_counterexample`, :func:`reproduce_multi_grid`,
-  :func:`reproduce_multi_cart_pole`;
+  :func:`reproduce_multi_cart_pole`, :func:`reproduce_preferences`,
+  :func:`reproduce_nu_sweep`;
 * results: :class:`ResultStore`, :func:`load_results`, :func:`summary_table`, :func:`paired_tests`,
   :func:`trend_test`, :func:`learning_curves`, :func:`plot_learning_curves`.
 """
@@ -22,7 +23,9 @@ from experiments.multi_agent import (
     reproduce_multi_grid,
 )
 from experiments.plots import plot_learning_curves
+from experiments.preferences import PreferenceConfig, reproduce_preferences
 from experiments.sensitivity import run_sensitivity
+from experiments.sparse_advice import SparseAdviceConfig, reproduce_nu_sweep
 from experiments.statistics import learning_curves, paired_tests, summary_table, trend_test
 from experiments.store import ResultStore, load_results
 
@@ -32,7 +35,9 @@ __all__ = [
     "GridFigureConfig",
     "MultiCartPoleConfig",
     "MultiGridConfig",
+    "PreferenceConfig",
     "ResultStore",
+    "SparseAdviceConfig",
     "from_dict",
     "learning_curves",
     "load_results",
@@ -43,6 +48,8 @@ __all__ = [
     "reproduce_figure_1a",
     "reproduce_multi_cart_pole",
     "reproduce_multi_grid",
+    "reproduce_nu_sweep",
+    "reproduce_preferences",
     "reproduce_table_1",
     "run_sensitivity",
     "summary_table",
