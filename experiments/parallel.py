@@ -139,9 +139,10 @@ def _run_dask(fn, config, keys, deliver, workers: int | None, address: str) -> N
     with client:
         # Results as they arrive; at most ``workers`` submitted at a time (default: all).
         todo = iter(keys)
-        running = as_completed()
-        for key in islice(todo, workers or len(keys)):
-            running.add(client.submit(_keyed, fn, config, key, pure=False))
+        running = as_completed(loop=client.loop, futures=[
+            client.submit(_keyed, fn, config, key, pure=False)
+            for key in islice(todo, workers or len(keys))
+        ])
         for future in running:
             key, frame = future.result()
             future.release()

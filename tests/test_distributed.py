@@ -1,0 +1,170 @@
+"""Tasks on a real Dask cluster (and Ray, where installed) give the local run's records."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+
+import pandas as pd
+import pytest
+
+from experiments.cart_pole import CartPoleConfig, sweep_gamma, task_name
+from experiments.parallel import BACKENDS, run_tasks
+from experiments.store import ResultStore
+
+distributed = pytest.importorskip("distributed")
+
+#: Two tasks (base at two γ), tiny, so the run is mostly each worker compiling its kernels.
+TINY = CartPoleConfig(
+    variants=("base",), best_gammas=(0.8,), runs=3, episodes=4, max_steps=150, seed=7,
+)
+GAMMAS = (0.8, 0.9)
+
+
+def _square(config, x):
+    """A task: the key, its square and the process and ADVICE_THREADS that ran it."""
+    return pd.DataFrame({
+        "x": [x], "y": [config * x * x], "pid": [os.getpid()],
+        "threads": [os.environ.get("ADVICE_THREADS")],
+    })
+
+
+def _fail_on_three(config, x):
+    if x == 3:
+        raise RuntimeError("task 3 fails")
+    return pd.DataFrame({"x": [x]})
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address=":0", worker_dashboard_address=":0",
+    ) as c:
+        yield c
+
+
+def _records(out, gammas=GAMMAS) -> dict[str, bytes]:
+    store = ResultStore(out, TINY, experiment="gamma-sweep")
+    return {task_name("base", g): store.record_path(task_name("base", g)).read_bytes()
+            for g in gammas}
+
+
+def test_dask_sweep_records_are_bit_identical_to_the_local_run(cluster, tmp_path):
+    # The cluster run in a thread while this process computes the local run (both compile).
+    remote = {}
+
+    def on_cluster():
+        remote["table"] = sweep_gamma(
+            TINY, GAMMAS, out=tmp_path / "dask", progress=False, backend="dask",
+            address=cluster.scheduler_address,
+        )
+
+    thread = threading.Thread(target=on_cluster)
+    thread.start()
+    local = sweep_gamma(TINY, GAMMAS, out=tmp_path / "local", progress=False)
+    thread.join()
+    assert "table" in remote, "the Dask run failed (see the thread's traceback)"
+    a, b = _records(tmp_path / "local"), _records(tmp_path / "dask")
+    assert a == b and len(a) == 2
+    pd.testing.assert_frame_equal(local, remote["table"], check_exact=True)
+    # Resuming on the cluster: nothing left to run, the same table.
+    again = sweep_gamma(
+        TINY, GAMMAS, out=tmp_path / "dask", progress=False, backend="dask",
+        address=cluster.scheduler_address,
+    )
+    pd.testing.assert_frame_equal(local, again, check_exact=True)
+
+
+@pytest.mark.parametrize("workers", [None, 1, 2])
+def test_dask_runs_every_task_once_in_cluster_workers_with_one_thread(cluster, workers):
+    got = {}
+    run_tasks(
+        _square, 3, [(x,) for x in range(6)], lambda key, f: got.setdefault(key, f),
+        workers=workers, progress=False, backend="dask", address=cluster.scheduler_address,
+    )
+    assert sorted(got) == [(x,) for x in range(6)]
+    frame = pd.concat(got.values())
+    assert (frame.y == 3 * frame.x**2).all()
+    assert (frame.threads == "1").all()
+    assert os.getpid() not in set(frame.pid)
+    with distributed.Client(cluster) as client:
+        assert set(frame.pid) <= set(client.run(os.getpid).values())
+
+
+def test_dask_saves_the_finished_tasks_and_raises_the_failing_ones_error(cluster):
+    got = []
+    with pytest.raises(RuntimeError, match="task 3 fails"):
+        run_tasks(
+            _fail_on_three, None, [(x,) for x in range(5)], lambda key, f: got.append(key),
+            workers=1, progress=False, backend="dask", address=cluster.scheduler_address,
+        )
+    # One at a time: the tasks before the failing one were handed over, none after it.
+    assert got == [(0,), (1,), (2,)]
+
+
+def test_unknown_backend_lists_the_known_ones():
+    with pytest.raises(ValueError, match=r"backend must be one of \['dask', 'local', 'ray'\]"):
+        run_tasks(_square, 1, [(1,)], print, backend="spark")
+    assert set(BACKENDS) == {"local", "dask", "ray"}
+
+
+@pytest.mark.parametrize("address", [None, "", 8786])
+def test_dask_needs_the_scheduler_address(address):
+    with pytest.raises(ValueError, match="backend='dask' needs address.*tcp://HOST:8786"):
+        run_tasks(_square, 1, [(1,)], print, backend="dask", address=address)
+
+
+def test_local_refuses_an_address():
+    with pytest.raises(ValueError, match="address is for the 'dask' and 'ray' backends"):
+        run_tasks(_square, 1, [(1,)], print, address="tcp://127.0.0.1:8786")
+
+
+def test_workers_below_one_is_refused_on_every_backend():
+    for backend, address in [("local", None), ("dask", "tcp://127.0.0.1:8786")]:
+        with pytest.raises(ValueError, match="workers must be >= 1.*got 0"):
+            run_tasks(_square, 1, [(1,)], print, workers=0, backend=backend, address=address)
+
+
+@pytest.mark.parametrize(("backend", "module", "address"), [
+    ("dask", "distributed", "tcp://127.0.0.1:8786"), ("ray", "ray", None),
+])
+def test_a_missing_backend_package_names_the_extra(monkeypatch, backend, module, address):
+    monkeypatch.setitem(sys.modules, module, None)  # import fails as if not installed
+    with pytest.raises(ImportError, match=rf'pip install "potential-advice\[{backend}\]"'):
+        run_tasks(_square, 1, [(1,)], print, backend=backend, address=address)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error():
+    import dask
+
+    with dask.config.set({"distributed.comm.timeouts.connect": "0.5s"}):
+        with pytest.raises(OSError, match="could not reach the Dask scheduler.*dask scheduler"):
+            run_tasks(
+                _square, 1, [(1,)], print, backend="dask", address="tcp://127.0.0.1:9",
+            )
+
+
+def test_ray_runs_the_tasks_in_its_workers():
+    ray = pytest.importorskip("ray")
+    from ray import cloudpickle
+
+    # Ray's workers do not import this test module: ship its tasks by value.
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    # On loopback; run_tasks uses the Ray already started and leaves it running.
+    ray.init(num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False)
+    got = {}
+    try:
+        run_tasks(
+            _square, 2, [(x,) for x in range(4)], lambda key, f: got.setdefault(key, f),
+            progress=False, backend="ray", workers=2,
+        )
+        assert ray.is_initialized()
+    finally:
+        ray.shutdown()
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    frame = pd.concat(got.values())
+    assert sorted(got) == [(x,) for x in range(4)]
+    assert (frame.y == 2 * frame.x**2).all() and (frame.threads == "1").all()
+    assert os.getpid() not in set(frame.pid)
