@@ -11,7 +11,7 @@ from advice.agent import EpisodeLog, PluginError, SarsaAgent
 from advice.features import FeatureKernel, one_hot
 from advice.methods import ShapingMethod, methods
 from advice.potentials import StatePotential, potentials
-from advice.registry import PluginSpec, Registry, RegistryError
+from advice.registry import PluginSpec, PluginWarning, Registry, RegistryError
 from advice.schedules import StepSize
 from advice.signals import AdviceSignal, signals
 
@@ -22,6 +22,7 @@ __all__ = [
     "FeatureKernel",
     "PluginError",
     "PluginSpec",
+    "PluginWarning",
     "Registry",
     "RegistryError",
     "SarsaAgent",
