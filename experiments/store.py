@@ -46,6 +46,8 @@ __all__ = [
 
 _DEPENDENCIES = ("potential-advice", "numpy", "scipy", "numba", "gymnasium", "pettingzoo", "pandas")
 _CHECK_SUFFIX = ".check"
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)  # read once: mkstemp makes files 0600, a record is as readable as any file
 
 
 class ConfigMismatchError(RuntimeError):
@@ -106,6 +108,8 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        if hasattr(os, "fchmod"):
+            os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
