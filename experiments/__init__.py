@@ -9,7 +9,9 @@ Public API (see each module):
   :func:`reproduce_multi_cart_pole`, :func:`reproduce_preferences`,
   :func:`reproduce_nu_sweep`;
 * results: :class:`ResultStore`, :func:`load_results`, :func:`summary_table`, :func:`paired_tests`,
-  :func:`trend_test`, :func:`learning_curves`, :func:`plot_learning_curves`.
+  :func:`trend_test`, :func:`learning_curves`, :func:`plot_learning_curves`;
+* sweeps and reports: :func:`run_sweep`, :class:`SweepConfig`, :func:`report_results`,
+  :func:`plot_results`, :func:`plot_points`.
 """
 
 from experiments.cart_pole import CartPoleConfig, reproduce_table_1, sweep_gamma
@@ -22,12 +24,14 @@ from experiments.multi_agent import (
     reproduce_multi_cart_pole,
     reproduce_multi_grid,
 )
-from experiments.plots import plot_learning_curves
+from experiments.plots import plot_learning_curves, plot_points
 from experiments.preferences import PreferenceConfig, reproduce_preferences
+from experiments.report import plot_results, report_results
 from experiments.sensitivity import run_sensitivity
 from experiments.sparse_advice import SparseAdviceConfig, reproduce_nu_sweep
 from experiments.statistics import learning_curves, paired_tests, summary_table, trend_test
 from experiments.store import ResultStore, load_results
+from experiments.sweep import SweepConfig, run_sweep
 
 __all__ = [
     "CartPoleConfig",
@@ -38,12 +42,16 @@ __all__ = [
     "PreferenceConfig",
     "ResultStore",
     "SparseAdviceConfig",
+    "SweepConfig",
     "from_dict",
     "learning_curves",
     "load_results",
     "load_toml",
     "paired_tests",
     "plot_learning_curves",
+    "plot_points",
+    "plot_results",
+    "report_results",
     "reproduce_counterexample",
     "reproduce_figure_1a",
     "reproduce_multi_cart_pole",
@@ -52,6 +60,7 @@ __all__ = [
     "reproduce_preferences",
     "reproduce_table_1",
     "run_sensitivity",
+    "run_sweep",
     "summary_table",
     "sweep_gamma",
     "trend_test",
