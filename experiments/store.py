@@ -247,6 +247,8 @@ class ResultStore:
         """Write the record of ``task`` atomically, then its check file (sha256, size, rows)."""
         path = self.record_path(task)
         _check_path(path).unlink(missing_ok=True)  # the old check must not vouch for the new
+        for stale in path.parent.glob(f".{path.name}.*.tmp"):  # a killed run's half-writes
+            stale.unlink(missing_ok=True)
         data = frame.to_csv(index=False).encode("utf-8")
         atomic_write_bytes(path, data)
         check = {

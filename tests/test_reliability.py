@@ -112,6 +112,8 @@ def test_sigkill_then_resume_gives_the_uninterrupted_records(tmp_path, reference
     want = records(reference[episodes])
     assert len(want) == 2 * n
     assert records(out) == want, f"killed after {done} of {n} records"
+    leftovers = {p.name for p in (out / "records").iterdir()} - set(want)
+    assert not leftovers  # the killed run's temporary files went with the recomputation
     assert (out / "sweep.csv").read_bytes() == (reference[episodes] / "sweep.csv").read_bytes()
     pd.testing.assert_frame_equal(load_results(out), load_results(reference[episodes]))
 

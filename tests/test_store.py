@@ -1,6 +1,7 @@
 """The result store: check files, verification on has/load, and the tidy loader."""
 
 import json
+import os
 import warnings
 
 import pandas as pd
@@ -127,3 +128,15 @@ def test_load_results_clear_errors(tmp_path, store):
 def test_config_mismatch_still_refused(store):
     with pytest.raises(ConfigMismatchError, match="another configuration"):
         ResultStore(store.root, GridFigureConfig(runs=3), experiment="figure-1a")
+
+
+def test_save_keeps_umask_permissions_and_clears_half_writes(store):
+    path = store.record_path("base")
+    stale = path.with_name(f".{path.name}.abc123.tmp")
+    stale.write_bytes(b"variant,run\nBa")  # what a kill during a write leaves
+    store.save("base", frame("Base"))
+    assert not stale.exists()
+    umask = os.umask(0)
+    os.umask(umask)
+    for p in (path, path.with_name(path.name + ".check"), store.root / "manifest.json"):
+        assert p.stat().st_mode & 0o777 == 0o666 & ~umask, p
