@@ -154,41 +154,45 @@ def verify_record(record: str | Path, task: str | None = None) -> str | None:
         None for a verified record; otherwise a sentence saying why it does not verify
         (missing, no check file, truncated, corrupted, another task's).
     """
-    record = Path(record)
+    return _verified(Path(record), task)[2]
+
+
+def _verified(record: Path, task: str | None) -> tuple[bytes | None, dict | None, str | None]:
+    """The record's bytes and check as read once, and what is wrong (None if they match)."""
     try:
         data = record.read_bytes()
     except FileNotFoundError:
-        return "it does not exist"
+        return None, None, "it does not exist"
     except OSError as exc:
-        return f"it is unreadable ({exc})"
+        return None, None, f"it is unreadable ({exc})"
     info, problem = _read_check(record)
     if problem:
-        return problem
+        return data, info, problem
     if task is not None and info.get("task", task) != task:
-        return f"its check file names task {info.get('task')!r}, not {task!r}"
+        return data, info, f"its check file names task {info.get('task')!r}, not {task!r}"
     if len(data) != info["bytes"]:
-        return f"it is truncated or extended: {len(data)} bytes, its check says {info['bytes']}"
+        return data, info, (
+            f"it is truncated or extended: {len(data)} bytes, its check says {info['bytes']}"
+        )
     if hashlib.sha256(data).hexdigest() != info["sha256"]:
-        return "it is corrupted: its sha256 differs from the one in its check file"
-    return None
+        return data, info, "it is corrupted: its sha256 differs from the one in its check file"
+    return data, info, None
 
 
-def _read_verified(record: Path, task: str | None = None) -> pd.DataFrame:
-    """Read a record whose check was verified; raise CorruptRecordError if it does not verify."""
-    problem = verify_record(record, task)
+def _read_verified(record: Path, task: str | None = None) -> tuple[pd.DataFrame, dict]:
+    """A record and its check; CorruptRecordError if the bytes read do not verify."""
+    data, info, problem = _verified(record, task)
     if problem is not None:
         raise CorruptRecordError(
             f"refusing to load record {record}: {problem}. Re-run the same command to "
             "recompute it (a record that does not verify is recomputed), or delete it."
         )
-    data = record.read_bytes()
-    frame = pd.read_csv(io.BytesIO(data))
-    info, _ = _read_check(record)
+    frame = pd.read_csv(io.BytesIO(data))  # the very bytes whose sha256 matched
     if len(frame) != info["rows"]:  # the sha256 matched, so this is a bug, not a bad disk
         raise CorruptRecordError(
             f"record {record} has {len(frame)} rows, its check file says {info['rows']}"
         )
-    return frame
+    return frame, info
 
 
 class ResultStore:
@@ -269,7 +273,7 @@ class ResultStore:
                 f"no record of task {task!r} in {self.root} (looked for {path.name}); "
                 f"records there: {', '.join(done) or 'none'}"
             )
-        return _read_verified(path, task)
+        return _read_verified(path, task)[0]
 
     def load_all(self, tasks) -> pd.DataFrame:
         """All records of ``tasks`` as one tidy frame, in the order given."""
@@ -327,18 +331,15 @@ def load_results(path: str | Path, on_invalid: str = "raise") -> pd.DataFrame:
     manifest = _manifest(root)
     frames, tasks = [], []
     for record in sorted((root / "records").glob("*.csv")):
-        problem = verify_record(record)
-        if problem is not None:
+        try:
+            frame, info = _read_verified(record)
+        except CorruptRecordError as exc:
             if on_invalid == "raise":
-                raise CorruptRecordError(
-                    f"refusing to load record {record}: {problem}. Re-run the command that "
-                    "wrote it to recompute it, or pass on_invalid='skip'."
-                )
-            warnings.warn(f"skipping record {record}: {problem}", RecordWarning, stacklevel=2)
+                raise CorruptRecordError(f"{exc} (or pass on_invalid='skip')") from None
+            warnings.warn(f"skipping {exc}".replace("refusing to load ", "", 1),
+                          RecordWarning, stacklevel=2)
             continue
-        info, _ = _read_check(record)
         task = info.get("task", record.stem)
-        frame = _read_verified(record)
         if "task" not in frame.columns:
             frame.insert(0, "task", task)
         frames.append(frame)

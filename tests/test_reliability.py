@@ -171,3 +171,54 @@ def test_record_without_check_is_recomputed(tmp_path, reference):
     with pytest.warns(RecordWarning, match="no check file"):
         sweep_gamma(config(), gammas=GAMMAS, out=out, progress=False)
     assert records(out) == records(ref)
+
+
+def stress(trials: int, root: Path, seed: int = 0) -> dict[str, int]:
+    """Kill the sweep at random moments ``trials`` times, resume each, compare with a reference.
+
+    The kill lands once the k-th record's check exists (k uniform in 1..4), after a further
+    uniform 0-50 ms, so some kills hit a save half-way. Returns counts of the outcomes.
+    """
+    import random
+
+    rng = random.Random(seed)
+    script = root / "sweep.py"
+    script.write_text(SCRIPT)
+    ref = root / "reference"
+    subprocess.run(command(script, ref, EPISODES), env=run_env(), check=True, timeout=TIMEOUT)
+    want = records(ref)
+    counts = {"trials": 0, "identical": 0, "finished before kill": 0, "mid-save": 0}
+    for t in range(trials):
+        out = root / f"trial-{t}"
+        k, extra = rng.randint(1, len(GAMMAS) - 1), rng.uniform(0.0, 0.05)
+        proc = subprocess.Popen(command(script, out, EPISODES), env=run_env(),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        while proc.poll() is None and len(list((out / "records").glob("*.check"))) < k:
+            time.sleep(0.002)
+        time.sleep(extra)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        files = [p.name for p in (out / "records").iterdir()]
+        counts["trials"] += 1
+        counts["finished before kill"] += proc.returncode == 0
+        counts["mid-save"] += any(f.endswith(".tmp") for f in files) or (
+            sum(f.endswith(".csv") for f in files) > sum(f.endswith(".check") for f in files))
+        subprocess.run(command(script, out, EPISODES), env=run_env(), check=True,
+                       timeout=TIMEOUT, capture_output=True)
+        counts["identical"] += records(out) == want and sorted(
+            p.name for p in (out / "records").iterdir()) == sorted(want)
+        print(f"trial {t}: kill after record {k} + {extra * 1000:.0f} ms, "
+              f"{verified(out)} verified after resume; {counts}", flush=True)
+    return counts
+
+
+if __name__ == "__main__":
+    import argparse
+    import tempfile
+
+    parser = argparse.ArgumentParser(description="Kill-and-resume stress test of the store.")
+    parser.add_argument("--trials", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        print(stress(args.trials, Path(tmp), args.seed))
