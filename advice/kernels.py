@@ -422,16 +422,21 @@ def act_batch(
     traces,
 ):
     """First actions of the ``active`` runs (``states`` (R, d)); writes ``actions`` (R,)."""
-    qs = np.empty(q.shape[2])
+    scratch = np.empty(q.shape[2])
+    qs = borrowed(scratch)
+    states, active, idx, q, phi, phi0, adv, lc, rng, actions, feat_params = borrowed(
+        (states, active, idx, q, phi, phi0, adv, lc, rng, actions, feat_params)
+    )
+    eq, aq, nq, ep, ap, np_, memo, epc = borrowed(traces)
     for r in range(states.shape[0]):
         if not active[r]:
             continue
         feat_index(states[r], feat_params, idx[r])
-        eq, aq, nq, ep, ap, np_, memo, epc = traces
         tr = (eq[r], aq[r], nq[r], ep[r], ap[r], np_[r], memo[r], epc[r])
         actions[r] = first_action(
             states[r], idx[r], q[r], phi[r], phi0[r], adv, lc, rng[r], qs, tr
         )
+    _keep_alive(scratch)
 
 
 @njit
@@ -440,15 +445,22 @@ def learn_batch(
     lc, alpha, rng, feat_index, feat_params, next_actions, f_out, status, traces,
 ):
     """:func:`transition` for every run whose ``active`` flag is set (the Python API's path)."""
-    qs = np.empty(q.shape[2])
+    scratch = np.empty(q.shape[2])
+    qs = borrowed(scratch)
+    (states, actions, rewards, next_states, terminal, active, idx, idx2, q, phi, phi0, adv, lc,
+     alpha, rng, feat_params, next_actions, f_out, status) = borrowed(
+        (states, actions, rewards, next_states, terminal, active, idx, idx2, q, phi, phi0, adv,
+         lc, alpha, rng, feat_params, next_actions, f_out, status)
+    )
+    eq, aq, nq, ep, ap, np_, memo, epc = borrowed(traces)
     for r in range(states.shape[0]):
         if not active[r]:
             continue
         feat_index(states[r], feat_params, idx[r])
         feat_index(next_states[r], feat_params, idx2[r])
-        eq, aq, nq, ep, ap, np_, memo, epc = traces
         tr = (eq[r], aq[r], nq[r], ep[r], ap[r], np_[r], memo[r], epc[r])
         next_actions[r], status[r] = transition(
             states[r], actions[r], rewards[r], next_states[r], terminal[r], idx[r], idx2[r],
             q[r], phi[r], phi0[r], adv, lc, alpha[r], rng[r], qs, f_out[r], tr,
         )
+    _keep_alive(scratch)
