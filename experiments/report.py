@@ -152,6 +152,9 @@ def prepare_results(path: str | Path, value: str = "steps"):
     every condition but the variant (γ, advice, ...). Conditions that are neither (e.g. γ
     inside a sweep's point) join the ``variant`` label, ``"Base (gamma=0.8)"``.
 
+    Rows of records of another kind (without ``run`` and ``episode``) are left out; the
+    manifest's ``other_rows`` counts them.
+
     Returns:
         ``(frame, groups, manifest)``: the frame with columns groups, ``variant``, ``run``,
         ``episode`` and the measures; the group columns; the manifest (``experiment``,
@@ -166,8 +169,16 @@ def prepare_results(path: str | Path, value: str = "steps"):
 
     frame = load_results(path)
     manifest = dict(frame.attrs)
+    if {"run", "episode"} <= set(frame.columns):
+        # Records of another kind (no run and episode, e.g. a learned Φ) are left out.
+        episodes = frame["run"].notna() & frame["episode"].notna()
+        manifest["other_rows"] = int((~episodes).sum())
+        frame = frame[episodes].dropna(axis=1, how="all").astype({"run": int, "episode": int})
+    else:
+        frame = frame.iloc[:0]
     if frame.empty:
-        raise ValueError(f"{path} holds no finished records yet; run the command that wrote it")
+        raise ValueError(f"{path} holds no finished per-run, per-episode records yet; run the "
+                         "command that wrote it")
     if "agent" in frame.columns:
         from experiments.multi_agent import team_frame
 
@@ -332,6 +343,9 @@ def report_results(
         kind = "paired" if paired else "Welch's"
         parts += [f"## {kind.capitalize()} t-tests between the {what}s, per variant (per-run "
                   f"means of {value})", "", to_markdown(_shown_tests(across), index=False), ""]
+    if manifest.get("other_rows"):
+        parts += [f"({manifest['other_rows']} rows of records without run and episode left "
+                  "out.)", ""]
     if len(tests):
         parts += [f"p (Holm): Holm's adjustment over all {len(tests)} tests; "
                   f"{int(tests.significant.sum())} significant at {alpha:g}.", ""]

@@ -185,7 +185,7 @@ def test_report_of_multi_agent_records_uses_team_steps(tmp_path):
     for v, offset in (("Base", 0), ("Dyn", 7)):
         for run in range(3):
             for episode in range(2):
-                team = 10 + offset + 3 * run + episode
+                team = 10 + offset * (run + 1) + 3 * run + episode
                 for agent, steps in (("a", team), ("b", team - 4)):
                     rows.append({"variant": v, "run": run, "episode": episode, "agent": agent,
                                  "steps": steps, "return": 1.0, "shaping": 0.0,
@@ -194,7 +194,7 @@ def test_report_of_multi_agent_records_uses_team_steps(tmp_path):
     assert main(["report", str(tmp_path)]) == 0
     table = pd.read_csv(tmp_path / "report.csv").set_index("variant")
     assert table.loc["Base", "overall mean"] == pytest.approx(13.5)  # team steps, not agents'
-    assert table.loc["Dyn", "overall mean"] == pytest.approx(20.5)
+    assert table.loc["Dyn", "overall mean"] == pytest.approx(27.5)
 
 
 def test_report_of_a_directory_that_is_not_a_result(tmp_path, capsys):
@@ -204,3 +204,15 @@ def test_report_of_a_directory_that_is_not_a_result(tmp_path, capsys):
     store.save("base", _frame(["Base"])[0])
     assert main(["report", str(tmp_path), "--value", "speed"]) == 2
     assert "'speed'" in capsys.readouterr().err
+
+
+def test_report_leaves_out_records_without_runs_and_episodes(tmp_path):
+    """A study may store other records beside its episodes (a learned Φ, a shaping check)."""
+    store = ResultStore(tmp_path, GridFigureConfig(), experiment="nu-sweep")
+    store.save("base", _frame(["Base"])[0])
+    store.save("base/phi", pd.DataFrame({"state": [0, 1], "phi": [0.5, -0.5]}))
+    assert main(["report", str(tmp_path)]) == 0
+    table = pd.read_csv(tmp_path / "report.csv")
+    assert list(table.variant) == ["Base"] and table.runs.item() == 4
+    assert "2 rows of records without run and episode left out" in (
+        tmp_path / "report.md").read_text()
