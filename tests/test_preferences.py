@@ -1,4 +1,4 @@
-"""Preference signals, their compiled sum, and the study's finding: the two forms are one learner."""
+"""Preference signals, their compiled sum, and the finding: the two forms are one learner."""
 
 import numpy as np
 import pytest
