@@ -2,7 +2,7 @@
 
 With Φ discounted by γ^Φ = νγ, the expected shaping of dynamic advice (Eq. 21) becomes
 
-    𝓕(s, a) = R†(s, a) + (1 − ν) γ E[Φ^π(s', a')]        (:func:`advice.mdp.predicted_expected_shaping`)
+    𝓕(s, a) = R†(s, a) + (1 − ν) γ E[Φ^π(s', a')]   (advice.mdp.predicted_expected_shaping)
 
 so with ν < 1 the learner is shaped also in state-actions where R† = 0, from which advice is
 still to come ("gradient guidance"); with ν = 1, 𝓕 = R† exactly, zero outside the advised
