@@ -8,8 +8,8 @@ fails or the run is interrupted). Backends (``backend``):
   processes (more workers).
 - ``"dask"``: an existing Dask cluster by its scheduler's ``address``
   (``pip install "potential-advice[dask]"``).
-- ``"ray"``: a Ray cluster by its ``address`` (default: ``RAY_ADDRESS``, else a Ray started
-  on this machine; ``pip install "potential-advice[ray]"``).
+- ``"ray"``: a Ray cluster by its ``address`` (default: ``RAY_ADDRESS``, else a Ray running
+  on this machine, else one started for the run; ``pip install "potential-advice[ray]"``).
 
 Every task draws its seeds from the config alone, and every worker runs one thread per agent
 (``ADVICE_THREADS=1``), so the records are bit-identical whatever the backend and workers.
@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from itertools import islice
 
 from advice.progress import progress_bar
+from advice.validation import check_int
 
 __all__ = ["BACKENDS", "run_tasks", "default_workers"]  # default_workers: all cores, for sweeps
 
@@ -56,7 +57,9 @@ def run_tasks(
         progress: Progress bar over tasks (default: only on a terminal).
         backend: One of :data:`BACKENDS`.
         address: The scheduler of a ``"dask"`` cluster (required, like
-            ``"tcp://HOST:8786"``) or the head of a ``"ray"`` cluster (optional).
+            ``"tcp://HOST:8786"``) or the head of a ``"ray"`` cluster (optional, like
+            ``"HOST:6379"``, ``"auto"`` or ``"ray://HOST:10001"``). A Ray already initialised
+            in this process is used as it is and left running.
 
     Raises:
         ValueError: Unknown backend, workers < 1, or a missing or unneeded address.
@@ -76,13 +79,11 @@ def run_tasks(
         )
     if backend == "ray" and address is not None and (not isinstance(address, str) or not address):
         raise ValueError(
-            "address for backend='ray' must be a string like 'ray://HOST:10001' or 'auto' "
-            f"(or None); got address={address!r}"
+            "address for backend='ray' must be a string like 'HOST:6379', 'auto' or "
+            f"'ray://HOST:10001' (or None); got address={address!r}"
         )
     if workers is not None:
-        workers = int(workers)
-        if workers < 1:
-            raise ValueError(f"workers must be >= 1 (or None); got {workers}")
+        workers = check_int("workers", workers, low=1)
     if not keys:
         return
     keys = list(keys)

@@ -15,11 +15,13 @@ from experiments.store import ResultStore
 
 distributed = pytest.importorskip("distributed")
 
-#: Two tasks (base at two γ), tiny, so the run is mostly each worker compiling its kernels.
+#: One task (base at γ = 0.9), tiny: the run is mostly compiling the agent's kernels, once in
+#: this process and once in the cluster's worker (in parallel). Many tasks over both workers
+#: are checked with cheap tasks below.
 TINY = CartPoleConfig(
     variants=("base",), best_gammas=(0.8,), runs=3, episodes=4, max_steps=150, seed=7,
 )
-GAMMAS = (0.8, 0.9)
+GAMMAS = (0.9,)
 
 
 def _square(config, x):
@@ -67,7 +69,7 @@ def test_dask_sweep_records_are_bit_identical_to_the_local_run(cluster, tmp_path
     thread.join()
     assert "table" in remote, "the Dask run failed (see the thread's traceback)"
     a, b = _records(tmp_path / "local"), _records(tmp_path / "dask")
-    assert a == b and len(a) == 2
+    assert a == b and len(a) == len(GAMMAS)
     pd.testing.assert_frame_equal(local, remote["table"], check_exact=True)
     # Resuming on the cluster: nothing left to run, the same table.
     again = sweep_gamma(
@@ -121,10 +123,12 @@ def test_local_refuses_an_address():
         run_tasks(_square, 1, [(1,)], print, address="tcp://127.0.0.1:8786")
 
 
-def test_workers_below_one_is_refused_on_every_backend():
+@pytest.mark.parametrize("workers", [0, -2, 1.5, "2", True])
+def test_workers_must_be_a_positive_integer_on_every_backend(workers):
     for backend, address in [("local", None), ("dask", "tcp://127.0.0.1:8786")]:
-        with pytest.raises(ValueError, match="workers must be >= 1.*got 0"):
-            run_tasks(_square, 1, [(1,)], print, workers=0, backend=backend, address=address)
+        with pytest.raises(ValueError, match=r"workers must be an integer.*got"):
+            run_tasks(_square, 1, [(1,)], print, workers=workers, backend=backend,
+                      address=address)
 
 
 @pytest.mark.parametrize(("backend", "module", "address"), [
@@ -152,8 +156,8 @@ def test_ray_runs_the_tasks_in_its_workers():
 
     # Ray's workers do not import this test module: ship its tasks by value.
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    # On loopback; run_tasks uses the Ray already started and leaves it running.
-    ray.init(num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False)
+    # A new Ray of its own, on loopback; run_tasks uses it as it is and leaves it running.
+    ray.init("local", num_cpus=2, _node_ip_address="127.0.0.1", include_dashboard=False)
     got = {}
     try:
         run_tasks(
