@@ -436,6 +436,9 @@ def run_sweep(
     points = sweep.points()
     for point in points:  # every point's config is valid before anything runs
         point_config(base, point)
+    # No tasks: checks backend, address and workers before the directory is made.
+    run_tasks(run_point, sweep, [], lambda key, frame: None, workers=workers,
+              backend=backend, address=address)
     out = Path(out or f"results/sweep-{result}")
     store = ResultStore(out, sweep, experiment="sweep")
     names = {point: point_name(i, point) for i, point in enumerate(points)}

@@ -130,6 +130,7 @@ def test_backend_options_reach_run_tasks(tmp_path, capsys, fake):
                  "--backend", "dask", "--config", str(toml)])
     assert code == 2
     assert "backend='dask' needs address" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()  # refused before anything was written
 
 
 # ----------------------------------------------------------------------------- report, plot
