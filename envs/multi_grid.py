@@ -302,7 +302,9 @@ class MultiGridEnv(ParallelEnv):
       is truncated.
 
     Actions for agents that are done, for unknown agents, or missing for a live agent raise
-    ValueError naming the agent; stepping after the episode ended raises RuntimeError.
+    ValueError naming the agent; stepping after the episode ended raises RuntimeError. In the
+    AEC form (:func:`env`) a done agent is stepped once more with ``None``, PettingZoo's dead
+    step; any other action for it raises ValueError naming it (:class:`DeadStepCheck`).
 
     ## Arguments
     * ``n_agents`` (int, default 2): number of agents, ≥ 1 and < size².

@@ -22,10 +22,12 @@ Seeds. Run ``r`` of agent ``k`` draws its random numbers from its own stream
 pairs share a stream, and every variant uses the same seeds, so paired tests pair runs that
 share their random streams.
 
-Cost. Every step calls ``learn`` once per agent, and each call spends ~0.3 ms in numba's
-argument dispatch whatever the number of runs; so runs are almost free, and the wall time grows
-with the longest run's total steps: on the paper's 20 × 20 grid, minutes for base, ~10 minutes
-for non-PB advice, whose trapped agents run into the 10000-step cut-off.
+Cost. The runs advance together, one Python-level step of the vector env and one ``learn``
+call per agent per step, whatever the number of runs; so runs are almost free, and the time
+grows with the longest run's total steps (~0.2 ms per step for two agents and 50 runs on one
+core): on the cart-pole ~3 CPU-minutes for every variant that balances for most of its 100
+episodes; on the paper's grid under a minute for base, a few for non-PB advice, whose trapped
+agents run into the 10000-step cut-off.
 
 Two studies per environment: every agent advised (``advised = "all"``), or only ``agent_0``
 advised and the others not (``advised = "first"``).
@@ -531,6 +533,13 @@ def run_independent_learners(
     episode = np.zeros(runs, dtype=np.int64)
     live = np.ones((runs, n), dtype=bool)  # agents in their run's episode (env's ``agents``)
     resetting = np.zeros(runs, dtype=bool)  # runs the next step only resets (NEXT_STEP)
+    # The episode in progress of every run, accumulated over whole arrays and written to the
+    # (run, episode) logs when the run's episode ends (cheaper than indexing them every step).
+    cur_steps = np.zeros((runs, n), dtype=np.int64)
+    cur_returns = np.zeros((runs, n))
+    cur_shaping = np.zeros((runs, n))
+    cur_truncated = np.zeros((runs, n), dtype=bool)
+    cur_team = np.zeros(runs, dtype=np.int64)
     bar = _progress(episodes, progress, desc=f"{type(venv).__name__} x{runs} runs")
     shown = 0
     try:
@@ -539,8 +548,6 @@ def run_independent_learners(
             learning = live & recording[:, None]
             next_obs, rewards, terminated, truncated, _ = venv.step(actions)
             ended = terminated | truncated
-            rows = np.flatnonzero(recording)
-            ep = episode[rows]
             next_actions = np.zeros((runs, n), dtype=np.int64)
             for k, agent in enumerate(learners):
                 mask = learning[:, k]
@@ -550,17 +557,24 @@ def run_independent_learners(
                     obs[:, k], actions[:, k], rewards[:, k], next_obs[:, k], terminated[:, k],
                     active=mask,
                 )
-                shaping[rows, ep, k] += f[rows].sum(axis=1) * mask[rows]
+                cur_shaping[:, k] += np.where(mask, f.sum(axis=1), 0.0)
                 finished = mask & ended[:, k]
                 if finished.any():
                     agent.end_episode(finished)
-            on = learning[rows]
-            steps[rows, ep] += on
-            returns[rows, ep] += np.where(on, rewards[rows], 0.0)
-            truncated_log[rows, ep] |= on & truncated[rows] & ~terminated[rows]
-            team_steps[rows, ep] += 1
+            cur_steps += learning
+            cur_returns += np.where(learning, rewards, 0.0)
+            cur_truncated |= learning & truncated & ~terminated
+            cur_team += recording
             still = live & ~ended
             done = recording & ~still.any(axis=1)  # the run's episode ended on this step
+            if done.any():
+                rows = np.flatnonzero(done)
+                ep = episode[rows]
+                for log, cur in ((steps, cur_steps), (returns, cur_returns),
+                                 (shaping, cur_shaping), (truncated_log, cur_truncated),
+                                 (team_steps, cur_team)):
+                    log[rows, ep] = cur[rows]
+                    cur[rows] = 0
             episode += done
             fresh = resetting & (episode < episodes)  # this step returned a start state
             if fresh.any():
