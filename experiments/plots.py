@@ -97,7 +97,8 @@ def plot_points(
     over runs and the bar its Student-t confidence interval (as in
     :func:`experiments.statistics.learning_curves`). The x axis is the first numeric point
     column that takes several values (e.g. γ); one line per variant and value of the other point
-    columns. With no such column the points are categories in order of appearance.
+    columns. With no such column the points are categories in order of appearance. The lines
+    are shifted sideways by 1% of the x range each, so that their bars do not hide each other.
 
     Args:
         df: Tidy frame with ``variant``, ``run``, ``value`` and the ``points`` columns.
@@ -148,14 +149,17 @@ def plot_points(
     stat = stat.reset_index()
     fig = Figure(figsize=(7.0, 4.5), layout="constrained")
     ax = fig.add_subplot()
-    for name, rows in stat.groupby("line", sort=False):
+    lines = list(pd.unique(stat["line"]))
+    span = float(np.ptp(stat["x"].to_numpy())) or 1.0
+    for i, (name, rows) in enumerate(stat.groupby("line", sort=False)):
         rows = rows.sort_values("x", kind="stable")
         n = rows["count"].to_numpy()
         with np.errstate(invalid="ignore", divide="ignore"):
             crit = stats.t.ppf((1.0 + confidence) / 2.0, np.where(n > 1, n - 1, np.nan))
             half = crit * rows["std"].to_numpy() / np.sqrt(n)
-        ax.errorbar(rows["x"].to_numpy(), rows["mean"].to_numpy(), yerr=half, marker="o",
-                    capsize=3, linewidth=1.5, label=str(name))
+        dodge = (i - (len(lines) - 1) / 2) * 0.01 * span  # bars side by side, not on top
+        ax.errorbar(rows["x"].to_numpy() + dodge, rows["mean"].to_numpy(), yerr=half,
+                    marker="o", capsize=3, linewidth=1.5, label=str(name))
     if x_col is not None:
         ax.set_xlabel(x_col)
     else:

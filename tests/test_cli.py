@@ -217,3 +217,20 @@ def test_report_leaves_out_records_without_runs_and_episodes(tmp_path):
     assert list(table.variant) == ["Base"] and table.runs.item() == 4
     assert "2 rows of records without run and episode left out" in (
         tmp_path / "report.md").read_text()
+
+
+def test_points_figure_plots_each_variants_mean_against_the_swept_number():
+    from experiments.plots import plot_points
+
+    frame = pd.concat([p for g in (0.4, 0.8) for p in _frame(["A", "B"], seed=int(10 * g),
+                                                             gamma=g)], ignore_index=True)
+    fig = plot_points(frame, ["gamma"])
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "gamma" and len(ax.containers) == 2
+    for container, variant in zip(ax.containers, ["A", "B"], strict=True):
+        x, y = container.lines[0].get_data()
+        expected = frame[frame.variant == variant].groupby(["gamma", "run"]).steps.mean()
+        np.testing.assert_allclose(y, expected.groupby("gamma").mean().to_numpy())
+        np.testing.assert_allclose(x, [0.4, 0.8], atol=0.01 * 0.4)  # dodged by 1% of range
+    with pytest.raises(ValueError, match="missing.*'beta'"):
+        plot_points(frame, ["beta"])
