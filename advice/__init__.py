@@ -4,8 +4,10 @@ The public API: advisors made of a signal (or state potential) and a shaping met
 batch-first Sarsa agent that learns with them, and the registries plugins are added to.
 """
 
-from advice import counterexample_signals  # noqa: F401 - registers its signals
-from advice import preference_signals  # noqa: F401 - registers its signals
+from advice import (
+    counterexample_signals,  # noqa: F401 - registers its signals
+    preference_signals,  # noqa: F401 - registers its signals
+)
 from advice.advisor import Advisor
 from advice.agent import EpisodeLog, PluginError, SarsaAgent
 from advice.features import FeatureKernel, one_hot

@@ -14,6 +14,7 @@ import numpy as np
 
 from advice import kernels
 from advice.advisor import Advisor
+from advice.dispatch import potential_dispatch, signal_dispatch
 from advice.features import FeatureKernel
 from advice.methods import LOOK_BACK
 from advice.progress import progress_bar
@@ -160,10 +161,10 @@ class SarsaAgent:
         self.alpha = np.full(self.runs, self.step_size.initial)
         self.alpha_t = np.zeros(self.runs, dtype=np.int64)
         self._adv = (
-            tuple(a.signal.kernel for a in active),
-            tuple(np.asarray(a.signal.params, dtype=np.float64) for a in active),
-            tuple(a.potential.kernel for a in active),
-            tuple(np.asarray(a.potential.params, dtype=np.float64) for a in active),
+            signal_dispatch([a.signal.kernel for a in active]),
+            tuple(_plugin_params(a.name, a.signal) for a in active),
+            potential_dispatch([a.potential.kernel for a in active]),
+            tuple(_plugin_params(a.name, a.potential) for a in active),
             np.array([a.method.code for a in active], dtype=np.int64),
             np.array([a.c for a in active], dtype=np.float64),
             np.array([a.beta for a in active], dtype=np.float64),
@@ -425,6 +426,23 @@ class SarsaAgent:
                 f"{name} must have shape (runs={self.runs}, state_dim={d}); got {states.shape}"
             )
         return states
+
+
+def _plugin_params(advisor: str, plugin) -> np.ndarray:
+    """A plugin's ``params`` as the float64 vector its kernel receives."""
+    try:
+        params = np.ascontiguousarray(plugin.params, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise PluginError(
+            f"advisor {advisor!r}: {plugin.name}.params must be a float vector; got "
+            f"{plugin.params!r} ({exc})"
+        ) from None
+    if params.ndim != 1:
+        raise PluginError(
+            f"advisor {advisor!r}: {plugin.name}.params must be a 1-D float vector; got shape "
+            f"{params.shape}"
+        )
+    return params
 
 
 def _check_output(advisor, kind, name, kernel, args, shape):

@@ -19,7 +19,8 @@ is 0. A truncated s' (time limit) is not terminal: it bootstraps like any other.
 Values are linear in sparse binary features (``advice.features``): Q(s, a) = Σ_j w[idx_j, a];
 the step size is divided by the number of active features when ``divide`` is set.
 
-Functions that take the plugins' kernels (dispatchers) as arguments are compiled per process
+The advisors' plugin kernels reach the step as two chains (:mod:`advice.dispatch`), called by
+advisor index. Functions that take them (dispatchers) as arguments are compiled per process
 and not cached on disk: a dispatcher's type names its address, so a cached copy would never be
 found again. The leaf kernels (environments, plugins, features, random streams) are cached.
 
@@ -33,7 +34,7 @@ with its own random stream, so a run's results do not depend on the others.
 from __future__ import annotations
 
 import numpy as np
-from numba import literal_unroll, njit
+from numba import njit
 
 from advice.borrowed import borrowed
 from advice.methods import (
@@ -180,16 +181,15 @@ def _scores(state, idx, q, phi, phi0, adv, qs, episode):
     Φ_t(s, ·) (Behboudian et al. 2020); PIES subtracts ξ Φ_t(s, ·), ξ = max(0, 1 − e / E)
     falling linearly over the first E episodes (``episode`` = e).
     """
-    signals, sig_params, potentials, pot_params, codes, cs, betas, gphis, lams, xi_eps = adv
+    signal, sig_params, potential, pot_params, codes, cs, betas, gphis, lams, xi_eps = adv
     n_actions = qs.shape[0]
     for b in range(n_actions):
         qs[b] = _value(q, idx, b)
-    i = 0
-    for fn in literal_unroll(signals):
+    for i in range(codes.shape[0]):
         code = codes[i]
         if code == MYOPIC_PB or code == LOOK_BACK:
             for b in range(n_actions):
-                qs[b] += cs[i] * fn(state, b, state, sig_params[i])
+                qs[b] += cs[i] * signal(i, state, b, state, sig_params[i])
         elif code == DYNAMIC_PB_VF:
             for b in range(n_actions):
                 qs[b] += _value_k(phi0, i, idx, b)
@@ -201,7 +201,6 @@ def _scores(state, idx, q, phi, phi0, adv, qs, episode):
             if xi > 0.0:
                 for b in range(n_actions):
                     qs[b] -= xi * _value_k(phi, i, idx, b)
-        i += 1
 
 
 @njit
@@ -227,8 +226,8 @@ def transition(
         s, s2: State before and after (float64[d]); ``idx``, ``idx2`` their active features.
         a: Action taken; ``reward``: environment reward; ``terminal``: s2 is terminal.
         q: This run's Q weights (F, A); ``phi``/``phi0``: its advisors' Φ and Φ_0 (n, F, A).
-        adv: Advisors' (signals, signal params, potentials, potential params, codes, c, β, γ^Φ,
-            λ^Φ, PIES's decay episodes).
+        adv: Advisors' (signal chain, signal params, potential chain, potential params, codes,
+            c, β, γ^Φ, λ^Φ, PIES's decay episodes).
         lc: Learning constants (γ, ε_0, divide, λ, replacing, threshold, ε_final, ε episodes):
             ``divide`` splits step sizes over the active features; λ, replacing/accumulating
             traces and the trace cut-off are Q's; ε falls linearly from ε_0 to ε_final over
@@ -240,7 +239,7 @@ def transition(
     Returns:
         ``a'`` (0 when terminal) and a status code (0, or an error code + advisor index).
     """
-    signals, sig_params, potentials, pot_params, codes, cs, betas, gphis, lams, xi_eps = adv
+    signal, sig_params, potential, pot_params, codes, cs, betas, gphis, lams, xi_eps = adv
     gamma, divide, lam, replacing, threshold = lc[0], lc[2], lc[3], lc[4], lc[5]
     eq, aq, nq, ep, ap, np_, _memo, _episode = tr
     scale = 1.0 / idx.shape[0] if divide else 1.0
@@ -250,23 +249,22 @@ def transition(
         a2 = _select(qs, _epsilon(lc, tr[7][0]), rng)
     status = np.int64(0)
     f_total = 0.0
-    i = 0
-    for fn in literal_unroll(signals):
+    for i in range(codes.shape[0]):
         code = codes[i]
         f = 0.0
         if code == NON_PB:
-            r_dag = cs[i] * fn(s, a, s2, sig_params[i])
+            r_dag = cs[i] * signal(i, s, a, s2, sig_params[i])
             if not np.isfinite(r_dag):
                 status = np.int64(NONFINITE_SIGNAL + i)
             f = r_dag  # F = R† (variant 2)
         elif code == MYOPIC_PB:
-            phi_sa = cs[i] * fn(s, a, s, sig_params[i])
-            phi_s2a2 = 0.0 if terminal else cs[i] * fn(s2, a2, s2, sig_params[i])
+            phi_sa = cs[i] * signal(i, s, a, s, sig_params[i])
+            phi_s2a2 = 0.0 if terminal else cs[i] * signal(i, s2, a2, s2, sig_params[i])
             if not (np.isfinite(phi_sa) and np.isfinite(phi_s2a2)):
                 status = np.int64(NONFINITE_SIGNAL + i)
             f = gamma * phi_s2a2 - phi_sa  # Eq. 8 with Φ = c R†
         elif code == LOOK_BACK:
-            phi_sa = cs[i] * fn(s, a, s, sig_params[i])
+            phi_sa = cs[i] * signal(i, s, a, s, sig_params[i])
             if not np.isfinite(phi_sa):
                 status = np.int64(NONFINITE_SIGNAL + i)
             memo = tr[6]
@@ -275,7 +273,7 @@ def transition(
             f = (0.0 if terminal else phi_sa) - memo[i] / gamma
             memo[i] = phi_sa
         elif code == DYNAMIC_PB_VF or code == CORRECTED_DPBA or code == PIES:
-            r_dag = cs[i] * fn(s, a, s2, sig_params[i])
+            r_dag = cs[i] * signal(i, s, a, s2, sig_params[i])
             if not np.isfinite(r_dag):
                 status = np.int64(NONFINITE_SIGNAL + i)
             phi_t_sa = _value_k(phi, i, idx, a)  # Φ_t(s, a)
@@ -292,20 +290,14 @@ def transition(
             phi_next = 0.0 if terminal else _value_k(phi, i, idx2, a2)  # Φ_{t+1}(s', a')
             # Eq. 13; PIES learns Q on the true reward alone (its advice acts through the bias)
             f = 0.0 if code == PIES else gamma * phi_next - phi_t_sa
-        f_out[i] = f
-        f_total += f
-        i += 1
-    i = 0
-    for pot in literal_unroll(potentials):
-        if codes[i] == STATIC_PB:
-            p_s = pot(s, pot_params[i])
-            p_s2 = 0.0 if terminal else pot(s2, pot_params[i])
+        elif code == STATIC_PB:
+            p_s = potential(i, s, pot_params[i])
+            p_s2 = 0.0 if terminal else potential(i, s2, pot_params[i])
             if not (np.isfinite(p_s) and np.isfinite(p_s2)):
                 status = np.int64(NONFINITE_POTENTIAL + i)
             f = gamma * p_s2 - p_s  # Eq. 7
-            f_out[i] = f
-            f_total += f
-        i += 1
+        f_out[i] = f
+        f_total += f
     q_sa = _value(q, idx, a)
     q_s2a2 = 0.0 if terminal else _value(q, idx2, a2)
     delta = reward + f_total + gamma * q_s2a2 - q_sa  # Eq. 5 on R + F (Eq. 6)

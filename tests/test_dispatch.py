@@ -1,0 +1,62 @@
+"""The advisors' kernel chains call the i-th kernel, and agents with the same plugins share one."""
+
+import numpy as np
+import pytest
+from numba import njit
+
+from advice import Advisor, PluginError, SarsaAgent, one_hot, signals
+from advice.dispatch import potential_dispatch, signal_dispatch
+
+
+@njit
+def _first(s, a, s2, p):
+    return 1.0 + p[0]
+
+
+@njit
+def _second(s, a, s2, p):
+    return 10.0 * a + s2[0]
+
+
+@njit
+def _third(s, a, s2, p):
+    return -s[0]
+
+
+@njit
+def _pot_a(s, p):
+    return s[0] * p[0]
+
+
+@njit
+def _pot_b(s, p):
+    return 5.0
+
+
+def test_signal_chain_calls_the_ith_kernel():
+    chain = signal_dispatch([_first, _second, _third])
+    s, s2, p = np.array([2.0]), np.array([3.0]), np.array([0.5])
+    assert chain(0, s, 1, s2, p) == 1.5
+    assert chain(1, s, 1, s2, p) == 13.0
+    assert chain(2, s, 1, s2, p) == -2.0
+
+
+def test_potential_chain_calls_the_ith_kernel():
+    chain = potential_dispatch([_pot_a, _pot_b])
+    assert chain(0, np.array([4.0]), np.array([0.25])) == 1.0
+    assert chain(1, np.array([4.0]), np.array([0.25])) == 5.0
+
+
+def test_chains_are_shared_and_need_a_kernel():
+    assert signal_dispatch([_first, _second]) is signal_dispatch((_first, _second))
+    assert signal_dispatch([_first, _second]) is not signal_dispatch([_second, _first])
+    with pytest.raises(ValueError, match="at least one kernel"):
+        signal_dispatch([])
+
+
+def test_plugin_params_must_be_a_vector():
+    sig = signals.make("grid/right-down-v0")
+    sig.params = np.zeros((2, 2))
+    with pytest.raises(PluginError, match="params must be a 1-D float vector; got shape"):
+        SarsaAgent(n_actions=4, features=one_hot((3, 3)),
+                   advisors=[Advisor("dynamic-pb-vf", signal=sig)], runs=1, seed=0)
