@@ -128,8 +128,16 @@ def _missing_extra(backend: str, err: ImportError) -> ImportError:
 def _run_dask(fn, config, keys, deliver, workers: int | None, address: str) -> None:
     try:
         from distributed import Client, as_completed
+        from distributed.comm import get_address_host_port
     except ImportError as err:
         raise _missing_extra("dask", err) from err
+    try:  # before Client: a bad address there leaves a traceback at exit
+        get_address_host_port(address)
+    except ValueError as err:
+        raise ValueError(
+            f"address={address!r} is not a Dask scheduler address ({err}); expected one like "
+            "'tcp://HOST:8786', as `dask scheduler` prints it"
+        ) from None
     try:
         client = Client(address, set_as_default=False)
     except OSError as err:

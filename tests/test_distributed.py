@@ -140,6 +140,12 @@ def test_a_missing_backend_package_names_the_extra(monkeypatch, backend, module,
         run_tasks(_square, 1, [(1,)], print, backend=backend, address=address)
 
 
+@pytest.mark.parametrize("address", ["nonsense", "udp://127.0.0.1:8786", "tcp://HOST:port"])
+def test_a_malformed_scheduler_address_is_a_clear_error(address):
+    with pytest.raises(ValueError, match=r"is not a Dask scheduler address.*'tcp://HOST:8786'"):
+        run_tasks(_square, 1, [(1,)], print, backend="dask", address=address)
+
+
 def test_an_unreachable_scheduler_is_a_clear_error():
     import dask
 
