@@ -203,8 +203,10 @@ def stress(trials: int, root: Path, seed: int = 0) -> dict[str, int]:
         counts["finished before kill"] += proc.returncode == 0
         counts["mid-save"] += any(f.endswith(".tmp") for f in files) or (
             sum(f.endswith(".csv") for f in files) > sum(f.endswith(".check") for f in files))
-        subprocess.run(command(script, out, EPISODES), env=run_env(), check=True,
-                       timeout=TIMEOUT, capture_output=True)
+        resumed = subprocess.run(command(script, out, EPISODES), env=run_env(),
+                                 timeout=TIMEOUT, capture_output=True)
+        if resumed.returncode != 0:
+            raise RuntimeError(f"trial {t}: the resumed run failed:\n{resumed.stderr.decode()}")
         counts["identical"] += records(out) == want and sorted(
             p.name for p in (out / "records").iterdir()) == sorted(want)
         print(f"trial {t}: kill after record {k} + {extra * 1000:.0f} ms, "
