@@ -210,7 +210,16 @@ class ResultStore:
         self.hash = config_hash(config)
         manifest_path = self.root / "manifest.json"
         if manifest_path.exists():
-            old = json.loads(manifest_path.read_text())
+            try:
+                old = json.loads(manifest_path.read_text(encoding="utf-8"))
+                if not isinstance(old, dict):
+                    raise ValueError("not a JSON object")
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise CorruptRecordError(
+                    f"{manifest_path} is unreadable ({exc}), so the records beside it cannot "
+                    "be matched to a configuration; use another output directory, or delete "
+                    "that one to start afresh"
+                ) from exc
             if old.get("config_hash") != self.hash:
                 raise ConfigMismatchError(
                     f"{self.root} holds results of another configuration (hash "

@@ -140,3 +140,10 @@ def test_save_keeps_umask_permissions_and_clears_half_writes(store):
     os.umask(umask)
     for p in (path, path.with_name(path.name + ".check"), store.root / "manifest.json"):
         assert p.stat().st_mode & 0o777 == 0o666 & ~umask, p
+
+
+@pytest.mark.parametrize("text", ["{", "[1, 2]", "\udcff"])
+def test_unreadable_manifest_is_a_clear_error(store, text):
+    (store.root / "manifest.json").write_text(text, errors="surrogateescape")
+    with pytest.raises(CorruptRecordError, match="manifest.json is unreadable"):
+        ResultStore(store.root, CONFIG, experiment="figure-1a")
