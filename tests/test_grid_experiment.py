@@ -10,7 +10,7 @@ from experiments.cli import main
 from experiments.config import GridFigureConfig, from_dict, load_toml
 from experiments.grid import LABELS, reproduce_figure_1a, run_grid_variant
 from experiments.statistics import paired_tests, trend_test
-from experiments.store import ConfigMismatchError
+from experiments.store import ConfigMismatchError, ResultStore
 
 
 @pytest.fixture(scope="module")
@@ -58,10 +58,10 @@ def test_reproduce_writes_outputs_and_resumes(tmp_path):
     assert len(frame) == 4 * 3 * 4
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["config"]["runs"] == 3 and manifest["root_seed"] == 0
-    # A finished variant is not recomputed: tamper with its record and see it come back as is.
-    record = out / "records" / "base.csv"
-    tampered = pd.read_csv(record).assign(steps=12345)
-    tampered.to_csv(record, index=False)
+    # A finished variant is not recomputed: replace its record through the store (so that it
+    # verifies) and see it come back as is.
+    store = ResultStore(out, small_config(), experiment="figure-1a")
+    store.save("base", store.load("base").assign(steps=12345))
     again = reproduce_figure_1a(small_config(), out=out, progress=False)
     assert (again[again.variant == LABELS["base"]].steps == 12345).all()
     with pytest.raises(ConfigMismatchError, match="another configuration"):
