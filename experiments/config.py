@@ -181,19 +181,29 @@ def _check_value(where: str, name: str, hint, value):
         return value
     if get_origin(hint) is tuple:
         args = get_args(hint)
-        item = args[0] if len(args) == 2 and args[1] is Ellipsis else None
-        kind = {str: "names", float: "numbers", int: "integers"}.get(item, "values")
+        variable = len(args) == 2 and args[1] is Ellipsis
+        item = args[0] if variable else None
+        kind = (
+            {str: "names", float: "numbers", int: "integers"}.get(item, "lists")
+            if variable else f"{len(args)} values"
+        )
         if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
             raise ConfigTypeError(
                 f"{where}: {name} must be a list of {kind}; got {_show(value)}"
             )
-        if not value:
+        if variable and not value:
             raise ConfigError(f"{where}: {name} must hold at least one value; got an empty list")
-        if item is None:
-            return tuple(value)
+        if not variable and len(value) != len(args):
+            raise ConfigError(
+                f"{where}: {name} must be a list of {kind}; got {len(value)}: {_show(value)}"
+            )
         if item is float:  # the command line gives "0.8,0.99" as text
             value = [_number_text(v) for v in value]
-        out = tuple(_check_value(where, f"{name}[{i}]", item, v) for i, v in enumerate(value))
+        items = [item] * len(value) if variable else args
+        out = tuple(
+            _check_value(where, f"{name}[{i}]", t, v)
+            for i, (t, v) in enumerate(zip(items, value, strict=True))
+        )
         if item is str:
             repeated = sorted({v for v in out if out.count(v) > 1})
             if repeated:

@@ -31,8 +31,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from advice import Advisor, SarsaAgent, StepSize, one_hot
+from advice import Advisor, SarsaAgent, StepSize, one_hot, signals
 from advice.preference_signals import SumSignal
+from advice.registry import RegistryError
 from advice.tile_coding import CART_POLE_VARIABLES, cart_pole_tiling
 from advice.validation import check_choice, check_int, check_number
 from envs import GridWorldEnv
@@ -148,6 +149,11 @@ class PreferenceConfig:
             n = len(getattr(self, f"{p}_signals"))
             if n < 1:
                 raise ValueError(f"{p}_signals must name at least one signal")
+            for s in getattr(self, f"{p}_signals"):
+                try:
+                    signals.spec(s)  # a registered signal id
+                except (RegistryError, TypeError) as exc:
+                    raise ValueError(f"{p}_signals: {exc}") from None
             for name in (f"{p}_c", f"{p}_own_betas"):
                 if len(getattr(self, name)) != n:
                     raise ValueError(

@@ -17,7 +17,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from advice import signals
 from advice.schedules import EVERY, FORMS
+from advice.tile_coding import CART_POLE_VARIABLES
 from envs.cart_pole import INTEGRATORS
 from experiments.cli import RESULTS
 from experiments.config import ConfigError, ConfigTypeError, from_dict, load_toml
@@ -25,17 +27,26 @@ from experiments.multi_agent import ADVISED
 
 CLASSES = list(dict.fromkeys(cls for cls, _, _ in RESULTS.values()))
 
-#: Fields in [0, 1], and fields that must be > 0, in any class that has them.
+#: Fields in [0, 1], and fields that must be > 0, in any class that has them (a "grid_" or
+#: "cp_" prefix, as the preference study's fields have, is dropped before looking).
 UNIT = {"gamma", "base_gamma", "epsilon", "alpha", "tau", "beta", "nu", "lam", "phi_lambda"}
-POSITIVE = {"alpha", "tau", "beta", "time_step", "force"}
+POSITIVE = {"alpha", "tau", "beta", "time_step", "force", "convergence_threshold"}
 #: Integer fields that may be 0 (all others must be >= 1).
-NATURAL = {"seed", "hash_size"}
+NATURAL = {"seed", "hash_size", "warmup_episodes"}
 CHOICES = {"alpha_every": EVERY, "alpha_form": FORMS, "traces": ("replacing", "accumulating"),
            "integrator": INTEGRATORS, "advised": ADVISED}
-#: The names each list-of-names field allows.
-NAMES = {"tiling": ("x", "x_dot", "xi", "xi_dot")}
-#: The fields that must give one value per variant.
-PER_VARIANT = {"best_gammas", "gammas"}
+#: The names each list-of-names field allows (others: the names of its default).
+SIGNALS = tuple(signals.ids())
+NAMES = {"tiling": CART_POLE_VARIABLES, "cp_tiling": CART_POLE_VARIABLES,
+         "grid_signals": SIGNALS, "cp_signals": SIGNALS}
+#: Lists of numbers in [0, 1] (others: any finite numbers).
+UNIT_LISTS = {"best_gammas", "gammas", "nus", "grid_own_betas", "cp_own_betas"}
+#: Lists of numbers that must give one value per variant or per signal.
+SIZED = {"best_gammas", "gammas", "grid_c", "grid_own_betas", "cp_c", "cp_own_betas"}
+
+
+def base(name):
+    return name.removeprefix("grid_").removeprefix("cp_")
 
 not_a_number = st.one_of(
     st.none(), st.booleans(), st.text(max_size=5), st.lists(st.integers(), max_size=2),
@@ -56,10 +67,10 @@ def bad_int(name):
 
 def bad_float(name, cls):
     options = [not_a_number, non_finite, st.integers(min_value=10**309, max_value=10**320)]
-    if name in UNIT:
+    if base(name) in UNIT:
         options += [st.floats(min_value=1.0, exclude_min=True, allow_infinity=False),
                     st.floats(max_value=0.0, exclude_max=True, allow_infinity=False)]
-    if name in POSITIVE or (cls.__name__ == "CounterexampleConfig" and name == "gamma"):
+    if base(name) in POSITIVE or (cls.__name__ == "CounterexampleConfig" and name == "gamma"):
         options.append(st.floats(max_value=0.0, allow_infinity=False))
     return st.one_of(options)
 
@@ -79,7 +90,7 @@ def bad_bool():
 
 def bad_names(name, default):
     allowed = NAMES.get(name, default)
-    unknown = st.text(max_size=15).filter(lambda v: v not in allowed)
+    unknown = st.text(max_size=15).filter(lambda v: v not in allowed and v not in SIGNALS)
     return st.one_of(
         st.just([]), st.just(()),
         st.sampled_from(allowed),  # one name, not a list of names
@@ -92,15 +103,33 @@ def bad_names(name, default):
 
 def bad_numbers(name, default):
     n = len(default)
-    return st.one_of(
+    options = [
         st.just([]),
-        st.lists(st.floats(0, 1), min_size=1, max_size=8).filter(lambda v: len(v) != n),
-        st.lists(st.floats(min_value=1.0, exclude_min=True, allow_infinity=False),
-                 min_size=n, max_size=n),
         st.lists(non_finite, min_size=n, max_size=n),
         st.lists(st.one_of(st.text(max_size=4).filter(lambda t: not _numeric(t)), st.none(),
                            st.booleans()), min_size=n, max_size=n),
         st.floats(0, 1), st.text(max_size=5),
+    ]
+    if name in SIZED:
+        options.append(st.lists(st.floats(0, 1), min_size=1, max_size=8)
+                       .filter(lambda v: len(v) != n))
+    if name in UNIT_LISTS:
+        options.append(st.lists(st.floats(min_value=1.0, exclude_min=True,
+                                          allow_infinity=False), min_size=n, max_size=n))
+    return st.one_of(options)
+
+
+def bad_cells():
+    """Lists of (x, y) cells of the grid that are not."""
+    cell = st.tuples(st.integers(0, 5), st.integers(0, 5)).map(list)
+    return st.one_of(
+        st.just([]), st.integers(), st.text(max_size=4), st.lists(st.integers(), min_size=1),
+        st.lists(st.lists(st.integers(0, 5), max_size=4).filter(lambda c: len(c) != 2),
+                 min_size=1, max_size=3),
+        st.lists(st.tuples(st.floats(), st.integers()).map(list), min_size=1, max_size=2),
+        st.lists(cell, max_size=2).flatmap(lambda ok: st.tuples(
+            st.integers(6, 99) | st.integers(max_value=-1), st.integers(0, 5)).map(
+            lambda bad: [*ok, list(bad)])),
     )
 
 
@@ -128,6 +157,8 @@ def bad_value(cls, name):
         return bad_names(name, default)
     if hint == tuple[float, ...]:
         return bad_numbers(name, default)
+    if hint == tuple[tuple[int, int], ...]:
+        return bad_cells()
     raise AssertionError(f"no bad values for {cls.__name__}.{name}: {hint}")
 
 
@@ -138,7 +169,8 @@ def test_every_field_has_a_strategy():
     for cls in CLASSES:
         for f in dataclasses.fields(cls):
             hint = get_type_hints(cls)[f.name]
-            assert hint in (int, float, str, bool, tuple[str, ...], tuple[float, ...]), f
+            assert hint in (int, float, str, bool, tuple[str, ...], tuple[float, ...],
+                            tuple[tuple[int, int], ...]), f
             if hint is str:
                 assert f.name in CHOICES, f"{cls.__name__}.{f.name}: list its allowed values"
 
@@ -167,7 +199,7 @@ def test_unknown_key_is_named(cls, data):
     names = {f.name for f in dataclasses.fields(cls)}
     key = data.draw(st.one_of(st.text(min_size=1, max_size=12), st.integers())
                     .filter(lambda k: k not in names))
-    check_refused(cls, {key: 1}, repr(key))
+    check_refused(cls, {key: 1}, repr(key)[:40])  # a long key is shortened in the message
 
 
 @pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.__name__)
