@@ -737,7 +737,9 @@ def _write_report(
         "",
     ]
     shown = format_mean_se(agent_table)
-    shown[f"cut off at max_steps, last {max(k, 1)} (%)"] = [f"{x:.0f}" for x in cut]
+    # Truncation is failure on the grid (not arrived) and success on the cart-pole (balanced).
+    ended = "balanced to" if longer_is_better else "cut off at"
+    shown[f"{ended} max_steps, last {max(k, 1)} (%)"] = [f"{x:.0f}" for x in cut]
     parts += [to_markdown(shown), ""]
     if runs >= 2:
         tests = paired_tests(team)
@@ -759,13 +761,13 @@ def _write_report(
         worse = LABELS["non-pb-advice"]
         if "non-pb-advice" in variants and k >= 1:
             claims += findings(team, worse, None, longer_is_better=longer_is_better)
-            for name in frame["agent"].unique():
+            for name in frame["agent"].unique() if agents_differ else ():
                 t = trend_test(agents, f"{worse} / {name}", first=k, last=k,
                                alternative="greater")
                 claims.append(
                     f"{worse}, {name}: mean steps {t.mean_first:.0f} over the first {k} "
                     f"episodes, {t.mean_last:.0f} over the last {k} (one-sided p = {t.p:.2g}); "
-                    f"{cut[f'{worse} / {name}']:.0f}% of its last {k} episodes cut off at "
+                    f"{cut[f'{worse} / {name}']:.0f}% of its last {k} episodes {ended} "
                     "max_steps."
                 )
         for v in ("dynamic-pb-vf", "corrected-dpba", "pies", "non-pb-advice"):
