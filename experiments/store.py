@@ -8,8 +8,10 @@ Layout of an experiment directory::
 
 A record is written to a temporary file and renamed into place, and only then its check file,
 the same way; a task counts as finished only when its record matches its check file. So a run
-killed at any point leaves at worst a record without a check, which the next run recomputes,
-and a truncated or corrupted record (a bad disk, a careless edit) is recomputed, never loaded.
+killed at any point leaves at worst a record without a check (and a temporary file), which
+the next run recomputes (removing the temporary file), and a truncated or corrupted record (a
+bad disk, a careless edit) is recomputed, never loaded: ``load`` and :func:`load_results`
+refuse a record that does not verify.
 Re-running the same command skips the tasks that verify, after checking that the config hash
 in the manifest matches.
 """
