@@ -221,6 +221,29 @@ def test_dynamic_advice_beats_base_on_team_steps():
     assert row.mean_diff > 0 and row.p < 0.05  # base needs more team steps in all
 
 
+def test_in_a_crowd_dynamic_advice_starts_faster_but_ends_slower_than_base():
+    """Four agents on 8 x 8: the published selection on Q + Φ_0 is biased by Φ^π (Behboudian
+    et al. 2020), so the advised agents keep to right/down moves and the team plateaus above
+    the base learners, which find the shorter routes (docs/multi-agent.md, crowded grid)."""
+    from scipy import stats
+
+    config = MultiGridConfig(runs=20, episodes=60, n_agents=4, size=8, max_steps=2000)
+    team = team_frame(pd.concat(
+        [run_multi_grid_variant(config, v) for v in ("base", "dynamic-pb-vf")]
+    ))
+
+    def per_run(episodes):
+        sub = team[team.episode.isin(episodes)]
+        return sub.groupby(["variant", "run"]).steps.mean().unstack(0)
+
+    first, last = per_run(range(10)), per_run(range(50, 60))
+    base, dyn = LABELS["base"], LABELS["dynamic-pb-vf"]
+    assert first[dyn].mean() < 0.5 * first[base].mean()
+    assert stats.ttest_rel(first[dyn], first[base]).pvalue < 1e-3
+    assert last[dyn].mean() > 1.5 * last[base].mean()
+    assert stats.ttest_rel(last[dyn], last[base]).pvalue < 1e-3
+
+
 def test_non_pb_advice_traps_the_agents_in_reward_cycles():
     """Walking into the bottom or right border earns advice forever: episodes are cut off."""
     config = MultiGridConfig(runs=10, episodes=20, n_agents=2, size=5, max_steps=100)
