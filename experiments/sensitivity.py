@@ -22,7 +22,7 @@ import pandas as pd
 
 from experiments.cart_pole import LABELS, CartPoleConfig, reproduce_table_1, task_name
 from experiments.statistics import paired_tests, to_markdown
-from experiments.store import atomic_write_text, record_path
+from experiments.store import ResultStore, atomic_write_text
 
 __all__ = ["SETTINGS", "check_claims", "run_sensitivity"]
 
@@ -58,10 +58,9 @@ CLAIMS = ("dynamic best", "myopic collapses", "non-PB does well", "static starts
 
 
 def _frame(out: Path, config: CartPoleConfig, tasks) -> pd.DataFrame:
-    return pd.concat(
-        [pd.read_csv(record_path(out, task_name(v, g))) for v, g in tasks],
-        ignore_index=True,
-    )
+    # Through the store, so a damaged record is refused rather than read.
+    store = ResultStore(out, config, experiment="table-1")
+    return store.load_all([task_name(v, g) for v, g in tasks])
 
 
 def check_claims(out: str | Path, config: CartPoleConfig) -> dict[str, bool]:
