@@ -14,7 +14,7 @@ import numpy as np
 
 from advice import kernels
 from advice.advisor import Advisor
-from advice.dispatch import potential_dispatch, signal_dispatch
+from advice.dispatch import kernel_chain
 from advice.features import FeatureKernel
 from advice.methods import LOOK_BACK
 from advice.progress import progress_bar
@@ -161,9 +161,9 @@ class SarsaAgent:
         self.alpha = np.full(self.runs, self.step_size.initial)
         self.alpha_t = np.zeros(self.runs, dtype=np.int64)
         self._adv = (
-            signal_dispatch([a.signal.kernel for a in active]),
+            kernel_chain([a.signal.kernel for a in active]),
             tuple(_plugin_params(a.name, a.signal) for a in active),
-            potential_dispatch([a.potential.kernel for a in active]),
+            kernel_chain([a.potential.kernel for a in active]),
             tuple(_plugin_params(a.name, a.potential) for a in active),
             np.array([a.method.code for a in active], dtype=np.int64),
             np.array([a.c for a in active], dtype=np.float64),

@@ -1,12 +1,11 @@
 """One compiled function for the advisors' plugin kernels, called by advisor index.
 
 The learning step calls advisor ``i``'s signal as ``signal_of(i, s, a, s', params)`` and its
-state potential as ``potential_of(i, s, params)``, where :func:`signal_dispatch` and
-:func:`potential_dispatch` chain the advisors' kernels (``if i == 0: kernel_0(...) else
-rest(i - 1, ...)``). With one function instead of a tuple of kernels the step loops over
-advisors with a plain ``range``, which numba compiles in about two thirds of the time a
-``literal_unroll`` over a heterogeneous tuple takes, and LLVM inlines the chain: the calls cost
-what direct calls cost.
+state potential as ``potential_of(i, s, params)``, where :func:`kernel_chain` chains the
+advisors' kernels (``if i == 0: kernel_0(...) else rest(i - 1, ...)``). With one function
+instead of a tuple of kernels the step loops over advisors with a plain ``range``, which numba
+compiles in about half the time a ``literal_unroll`` over a heterogeneous tuple takes, and LLVM
+inlines the chain: the calls cost what direct calls cost.
 
 Chains are memoised on their kernels, so agents with the same plugins share one chain and one
 compilation of the step.
@@ -18,67 +17,40 @@ from collections.abc import Sequence
 
 from numba import njit
 
-__all__ = ["signal_dispatch", "potential_dispatch"]
+__all__ = ["kernel_chain"]
 
-_SIGNALS: dict[tuple, object] = {}
-_POTENTIALS: dict[tuple, object] = {}
+_CHAINS: dict[tuple, object] = {}
 
 
-def signal_dispatch(kernels: Sequence) -> object:
-    """``f(i, state, action, next_state, params) -> kernels[i](state, action, next_state, params)``.
+def kernel_chain(kernels: Sequence) -> object:
+    """``f(i, *args) -> kernels[i](*args)``, compiled, for kernels that take the same arguments.
 
     Args:
-        kernels: The advisors' signal kernels (numba functions), at least one.
+        kernels: The advisors' signal kernels, or their potential kernels (numba functions),
+            at least one.
+
+    Raises:
+        ValueError: ``kernels`` is empty.
     """
     key = tuple(kernels)
     if not key:
-        raise ValueError("signal_dispatch needs at least one kernel")
-    if key not in _SIGNALS:
+        raise ValueError("kernel_chain needs at least one kernel")
+    if key not in _CHAINS:
         head = key[0]
         if len(key) == 1:
 
             @njit
-            def call(i, state, action, next_state, params):
-                return head(state, action, next_state, params)
+            def call(i, *args):
+                return head(*args)
 
         else:
-            rest = signal_dispatch(key[1:])
+            rest = kernel_chain(key[1:])
 
             @njit
-            def call(i, state, action, next_state, params):
+            def call(i, *args):
                 if i == 0:
-                    return head(state, action, next_state, params)
-                return rest(i - 1, state, action, next_state, params)
+                    return head(*args)
+                return rest(i - 1, *args)
 
-        _SIGNALS[key] = call
-    return _SIGNALS[key]
-
-
-def potential_dispatch(kernels: Sequence) -> object:
-    """``f(i, state, params) -> kernels[i](state, params)``.
-
-    Args:
-        kernels: The advisors' potential kernels (numba functions), at least one.
-    """
-    key = tuple(kernels)
-    if not key:
-        raise ValueError("potential_dispatch needs at least one kernel")
-    if key not in _POTENTIALS:
-        head = key[0]
-        if len(key) == 1:
-
-            @njit
-            def call(i, state, params):
-                return head(state, params)
-
-        else:
-            rest = potential_dispatch(key[1:])
-
-            @njit
-            def call(i, state, params):
-                if i == 0:
-                    return head(state, params)
-                return rest(i - 1, state, params)
-
-        _POTENTIALS[key] = call
-    return _POTENTIALS[key]
+        _CHAINS[key] = call
+    return _CHAINS[key]

@@ -5,7 +5,7 @@ import pytest
 from numba import njit
 
 from advice import Advisor, PluginError, SarsaAgent, one_hot, signals
-from advice.dispatch import potential_dispatch, signal_dispatch
+from advice.dispatch import kernel_chain
 
 
 @njit
@@ -34,7 +34,7 @@ def _pot_b(s, p):
 
 
 def test_signal_chain_calls_the_ith_kernel():
-    chain = signal_dispatch([_first, _second, _third])
+    chain = kernel_chain([_first, _second, _third])
     s, s2, p = np.array([2.0]), np.array([3.0]), np.array([0.5])
     assert chain(0, s, 1, s2, p) == 1.5
     assert chain(1, s, 1, s2, p) == 13.0
@@ -42,16 +42,16 @@ def test_signal_chain_calls_the_ith_kernel():
 
 
 def test_potential_chain_calls_the_ith_kernel():
-    chain = potential_dispatch([_pot_a, _pot_b])
+    chain = kernel_chain([_pot_a, _pot_b])
     assert chain(0, np.array([4.0]), np.array([0.25])) == 1.0
     assert chain(1, np.array([4.0]), np.array([0.25])) == 5.0
 
 
 def test_chains_are_shared_and_need_a_kernel():
-    assert signal_dispatch([_first, _second]) is signal_dispatch((_first, _second))
-    assert signal_dispatch([_first, _second]) is not signal_dispatch([_second, _first])
-    with pytest.raises(ValueError, match="at least one kernel"):
-        signal_dispatch([])
+    assert kernel_chain([_first, _second]) is kernel_chain((_first, _second))
+    assert kernel_chain([_first, _second]) is not kernel_chain([_second, _first])
+    with pytest.raises(ValueError, match="needs at least one kernel"):
+        kernel_chain([])
 
 
 def test_plugin_params_must_be_a_vector():
