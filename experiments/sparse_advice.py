@@ -31,7 +31,7 @@ import pandas as pd
 from numba import njit
 
 from advice import Advisor, SarsaAgent, StepSize, mdp, one_hot, signals
-from advice.validation import check_int, check_number
+from advice.validation import check_choice, check_int, check_number
 from envs import GridWorldEnv
 from experiments.plots import plot_learning_curves
 from experiments.statistics import format_mean_se, paired_tests, summary_table, to_markdown
@@ -45,7 +45,11 @@ __all__ = [
     "predicted_shaping",
     "reproduce_nu_sweep",
     "run_learning",
+    "LEARNING_METHODS",
 ]
+
+#: Methods the advised learners of part 2 may use (both learn Φ as in part 1).
+LEARNING_METHODS = ("dynamic-pb-vf", "corrected-dpba")
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,8 @@ class SparseAdviceConfig:
     """Part 2: ε of ε-greedy selection."""
     alpha: float = 0.1
     """Part 2: constant step size of Q."""
+    learning_method: str = "dynamic-pb-vf"
+    """Part 2: the advised learners' method: dynamic-pb-vf (the paper's) or corrected-dpba."""
     max_steps: int = 5000
     """Steps after which an episode is cut off."""
     seed: int = 0
@@ -105,6 +111,7 @@ class SparseAdviceConfig:
         check_int("episodes", self.episodes, low=1)
         check_number("epsilon", self.epsilon, 0.0, 1.0)
         check_number("alpha", self.alpha, 0.0, 1.0, low_open=True)
+        check_choice("learning_method", self.learning_method, LEARNING_METHODS)
         check_int("max_steps", self.max_steps, low=1)
         check_int("seed", self.seed, low=0)
 
@@ -273,9 +280,10 @@ def compare_shaping(config: SparseAdviceConfig, nu: float) -> dict:
 
 
 def run_learning(config: SparseAdviceConfig, nu: float | None) -> pd.DataFrame:
-    """Part 2: ε-greedy learners with dynamic advice at ν (None: no advice); a tidy frame."""
+    """Part 2: ε-greedy learners advised at ν (None: no advice) by ``config.learning_method``."""
     advisors = [] if nu is None else [
-        Advisor("dynamic-pb-vf", signal=config.signal(), c=config.c, beta=config.beta, nu=nu)
+        Advisor(config.learning_method, signal=config.signal(), c=config.c, beta=config.beta,
+                nu=nu)
     ]
     agent = SarsaAgent(
         4, one_hot((config.size, config.size)), advisors, runs=config.runs,
