@@ -8,9 +8,11 @@ import pandas as pd
 import pytest
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
+from advice.tile_coding import cart_pole_tiling
 from envs import GridWorldEnv
 from envs.cart_pole import _FORCE
 from envs.grid_world import DOWN, RIGHT
+from envs.multi_cart_pole import MultiCartPoleVectorEnv
 from envs.multi_grid import MultiGridVectorEnv
 from experiments import multi_agent
 from experiments.config import field_docs, load_toml
@@ -158,6 +160,52 @@ def test_each_agent_learns_as_a_single_agent_on_its_own_transitions(two_agent_ru
         np.testing.assert_array_equal(solo.q[0], learners[k].q[r])
         np.testing.assert_array_equal(solo.phi[0], learners[k].phi[r])
         assert solo.alpha[0] == learners[k].alpha[r]
+
+
+class RecordingCartPole(MultiCartPoleVectorEnv):
+    """The multi-agent cart-pole, recording what each step was given and returned."""
+
+    def reset(self, **kwargs):
+        obs, info = super().reset(**kwargs)
+        self.first_obs, self.calls = obs.copy(), []
+        return obs, info
+
+    def step(self, actions):
+        live_before = np.repeat(~self._done[:, None], self.n_agents, axis=1)
+        out = super().step(actions)
+        self.calls.append((live_before, np.array(actions), *(x.copy() for x in out[:4])))
+        return out
+
+
+@pytest.mark.parametrize("k", [0, 1])
+def test_each_cart_pole_agent_learns_as_a_single_agent_on_its_own_transitions(k):
+    """Cart-pole, Sarsa(λ) over tile coding: agent_0 advised (dynamic), agent_1 not; each
+    agent's shaping, Q and Φ equal a single-agent learner's fed its transitions."""
+    runs, episodes, seed = 2, 3, 5
+    advisors = {
+        "agent_0": [Advisor("dynamic-pb-vf", signal="cart-pole/lean-v0", c=0.1, beta=0.2)],
+        "agent_1": [],
+    }
+    kwargs = dict(gamma=0.8, epsilon=0.1, alpha=StepSize(0.05, 0.999), divide_by_active=True,
+                  lam=0.9)
+    tiling = cart_pole_tiling(("xi", "xi_dot"), 10, 10)
+    venv = RecordingCartPole(num_envs=runs, n_agents=2, max_steps=400)
+    learners = independent_learners(venv.possible_agents, advisors, n_actions=2,
+                                    features=tiling, runs=runs, seed=seed, **kwargs)
+    log = run_independent_learners(venv, learners, episodes)
+    name = venv.possible_agents[k]
+    seeds = agent_seeds(seed, runs, 2)[k]
+    for r in range(runs):
+        solo = SarsaAgent(2, tiling, advisors[name], runs=1, seed=[seeds[r]], **kwargs)
+        steps, shaping, returns = replay_one_run(
+            venv.calls, venv.first_obs, r, k, solo, episodes
+        )
+        np.testing.assert_array_equal(steps, log.steps[r, :, k])
+        np.testing.assert_allclose(shaping, log.shaping[r, :, k])
+        np.testing.assert_array_equal(returns, log.returns[r, :, k])
+        np.testing.assert_array_equal(solo.q[0], learners[k].q[r])
+        np.testing.assert_array_equal(solo.phi[0], learners[k].phi[r])
+    assert (log.shaping[:, :, 1] == 0).all() and (log.shaping[:, :, 0] != 0).any()
 
 
 def test_non_pb_shaping_counts_the_agents_own_right_and_down_moves(two_agent_run):
