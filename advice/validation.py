@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 from numbers import Integral, Real
 
-__all__ = ["check_number", "check_int", "check_choice"]
+__all__ = ["check_number", "check_int", "check_choice", "check_names", "check_gammas"]
 
 
 def check_number(
@@ -48,3 +49,43 @@ def check_choice(name: str, value, allowed) -> str:
     if value not in allowed:
         raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}; got {value!r}")
     return value
+
+
+def check_names(name: str, values, allowed, what: str = "") -> tuple[str, ...]:
+    """Return ``values`` as a tuple of distinct ``allowed`` names, at least one.
+
+    Errors name the field, the unknown or repeated name (with the closest allowed one) and the
+    allowed names. ``what`` words the unknown-name error (``"variant"``: "unknown variant 'x'").
+    """
+    allowed = tuple(allowed)
+    values = tuple(values)
+    if not values:
+        raise ValueError(f"{name} must name at least one of {', '.join(allowed)}")
+    for v in values:
+        if v not in allowed:
+            close = difflib.get_close_matches(str(v), allowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            label = f"{what} " if what else ""
+            raise ValueError(
+                f"{name}: unknown {label}{v!r}{hint}; allowed: {', '.join(allowed)}"
+            )
+    repeated = sorted({v for v in values if values.count(v) > 1})
+    if repeated:
+        raise ValueError(f"{name} must be distinct; repeated: {', '.join(repeated)}")
+    return values
+
+
+def check_gammas(name: str, values, variants) -> tuple[float, ...]:
+    """Return ``values`` as one discount in [0, 1] per variant of ``variants``."""
+    try:
+        gammas = tuple(float(g) for g in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, one per variant; got {values!r}") from None
+    if len(gammas) != len(variants):
+        raise ValueError(
+            f"{name} must give one γ per variant ({len(variants)}: {', '.join(variants)}); "
+            f"got {len(gammas)}"
+        )
+    for i, g in enumerate(gammas):
+        check_number(f"{name}[{i}]", g, 0.0, 1.0)
+    return gammas

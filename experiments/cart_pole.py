@@ -13,7 +13,6 @@ share their random streams.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +22,7 @@ import pandas as pd
 from advice import Advisor, SarsaAgent, StepSize
 from advice.advisor import variant_advisors
 from advice.tile_coding import CART_POLE_VARIABLES, cart_pole_tiling
-from advice.validation import check_choice, check_int, check_number
+from advice.validation import check_choice, check_gammas, check_int, check_names, check_number
 from envs.cart_pole import INTEGRATORS, CartPoleEnv
 from experiments.parallel import run_tasks
 from experiments.plots import plot_learning_curves
@@ -130,33 +129,14 @@ class CartPoleConfig:
     def __post_init__(self):
         check_int("runs", self.runs, low=1)
         check_int("episodes", self.episodes, low=1)
-        object.__setattr__(self, "variants", tuple(self.variants))
-        try:
-            gammas = tuple(float(g) for g in self.best_gammas)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"best_gammas must be numbers, one per variant; got {self.best_gammas!r}"
-            ) from None
-        object.__setattr__(self, "best_gammas", gammas)
-        object.__setattr__(self, "tiling", tuple(self.tiling))
         allowed = CART_POLE_VARIANTS + EXTRA_VARIANTS
-        for v in self.variants:
-            if v not in allowed:
-                close = difflib.get_close_matches(str(v), allowed, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                raise ValueError(
-                    f"variants: unknown variant {v!r}{hint}; "
-                    f"allowed: {', '.join(allowed)}"
-                )
-        if not self.variants or len(set(self.variants)) != len(self.variants):
-            raise ValueError(f"variants must be distinct names, at least one; got {self.variants}")
-        if len(self.best_gammas) != len(self.variants):
-            raise ValueError(
-                f"best_gammas must give one γ per variant ({len(self.variants)}); "
-                f"got {len(self.best_gammas)}"
-            )
-        for i, g in enumerate(self.best_gammas):
-            check_number(f"best_gammas[{i}]", g, 0.0, 1.0)
+        object.__setattr__(
+            self, "variants", check_names("variants", self.variants, allowed, "variant")
+        )
+        object.__setattr__(
+            self, "best_gammas", check_gammas("best_gammas", self.best_gammas, self.variants)
+        )
+        object.__setattr__(self, "tiling", tuple(self.tiling))
         check_number("base_gamma", self.base_gamma, 0.0, 1.0)
         check_number("lam", self.lam, 0.0, 1.0)
         check_number("phi_lambda", self.phi_lambda, 0.0, 1.0)

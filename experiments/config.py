@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, get_args, get_origin, get_type_hints
 
 from advice.schedules import EVERY, FORMS
-from advice.validation import check_choice, check_int, check_number
+from advice.validation import check_choice, check_int, check_names, check_number
 
 __all__ = [
     "ConfigError",
@@ -102,19 +102,9 @@ class GridFigureConfig:
         check_int("seed", self.seed, low=0)
         check_choice("alpha_every", self.alpha_every, EVERY)
         check_choice("alpha_form", self.alpha_form, FORMS)
-        object.__setattr__(self, "variants", tuple(self.variants))
-        if not self.variants:
-            raise ValueError(f"variants must name at least one of {', '.join(GRID_VARIANTS)}")
-        for v in self.variants:
-            if v not in GRID_VARIANTS:
-                close = difflib.get_close_matches(str(v), GRID_VARIANTS, n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                raise ValueError(
-                    f"variants: unknown variant {v!r}{hint}; allowed: {', '.join(GRID_VARIANTS)}"
-                )
-        repeated = sorted({v for v in self.variants if self.variants.count(v) > 1})
-        if repeated:
-            raise ValueError(f"variants must be distinct; repeated: {', '.join(repeated)}")
+        object.__setattr__(
+            self, "variants", check_names("variants", self.variants, GRID_VARIANTS, "variant")
+        )
 
 
 def field_docs(cls) -> dict[str, str]:

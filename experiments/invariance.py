@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
-from advice.validation import check_int, check_number
+from advice.validation import check_int, check_names, check_number
 from envs.counterexample import CounterexampleEnv
 from experiments.plots import plot_learning_curves
 from experiments.statistics import format_mean_se, summary_table, to_markdown
@@ -74,14 +74,8 @@ class CounterexampleConfig:
         check_number("c", self.c)
         check_int("xi_episodes", self.xi_episodes, low=1)
         check_int("seed", self.seed, low=0)
-        object.__setattr__(self, "variants", tuple(self.variants))
-        for v in self.variants:
-            if v not in INVARIANCE_VARIANTS:
-                raise ValueError(
-                    f"variants: unknown variant {v!r}; allowed: {', '.join(INVARIANCE_VARIANTS)}"
-                )
-        if not self.variants or len(set(self.variants)) != len(self.variants):
-            raise ValueError(f"variants must be distinct names, at least one; got {self.variants}")
+        object.__setattr__(self, "variants", check_names(
+            "variants", self.variants, INVARIANCE_VARIANTS, "variant"))
 
 
 def run_counterexample_task(config: CounterexampleConfig, advice: str, variant: str):

@@ -46,7 +46,7 @@ import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
 from advice.tile_coding import cart_pole_tiling
-from advice.validation import check_choice, check_int, check_number
+from advice.validation import check_choice, check_gammas, check_int, check_names
 from envs.multi_cart_pole import MultiCartPoleVectorEnv
 from envs.multi_grid import MultiGridVectorEnv
 from experiments.cart_pole import CartPoleConfig, cart_pole_advisors
@@ -111,22 +111,6 @@ _GRID = GridFigureConfig()
 _CART = CartPoleConfig()
 
 
-def _check_variants(variants: tuple, allowed: tuple[str, ...]) -> None:
-    """Raise ValueError unless ``variants`` is a non-empty tuple of distinct allowed ids."""
-    if not variants:
-        raise ValueError(f"variants must name at least one of {', '.join(allowed)}")
-    for v in variants:
-        if v not in allowed:
-            close = difflib.get_close_matches(str(v), allowed, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(
-                f"variants: unknown variant {v!r}{hint}; allowed: {', '.join(allowed)}"
-            )
-    repeated = sorted({v for v in variants if variants.count(v) > 1})
-    if repeated:
-        raise ValueError(f"variants must be distinct; repeated: {', '.join(repeated)}")
-
-
 def _shared(config, cls, exclude: set[str]) -> dict:
     """The fields of ``config`` that single-agent config ``cls`` also has (others: defaults)."""
     names = {f.name for f in dataclasses.fields(cls)} - exclude
@@ -189,8 +173,8 @@ class MultiGridConfig:
 
     def __post_init__(self):
         check_int("n_agents", self.n_agents, low=1)
-        object.__setattr__(self, "variants", tuple(self.variants))
-        _check_variants(self.variants, MULTI_GRID_VARIANTS)
+        object.__setattr__(self, "variants", check_names(
+            "variants", self.variants, MULTI_GRID_VARIANTS, "variant"))
         check_choice("advised", self.advised, ADVISED)
         _check_bool("team_reward", self.team_reward)
         self.single_agent_config()  # the shared fields, checked as the single-agent grid does
@@ -274,23 +258,10 @@ class MultiCartPoleConfig:
 
     def __post_init__(self):
         check_int("n_agents", self.n_agents, low=1)
-        object.__setattr__(self, "variants", tuple(self.variants))
+        object.__setattr__(self, "variants", check_names(
+            "variants", self.variants, MULTI_CART_POLE_VARIANTS, "variant"))
         object.__setattr__(self, "tiling", tuple(self.tiling))
-        try:
-            gammas = tuple(float(g) for g in self.gammas)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"gammas must be numbers, one per variant; got {self.gammas!r}"
-            ) from None
-        object.__setattr__(self, "gammas", gammas)
-        _check_variants(self.variants, MULTI_CART_POLE_VARIANTS)
-        if len(self.gammas) != len(self.variants):
-            raise ValueError(
-                f"gammas must give one γ per variant ({len(self.variants)}: "
-                f"{', '.join(self.variants)}); got {len(self.gammas)}"
-            )
-        for i, g in enumerate(self.gammas):
-            check_number(f"gammas[{i}]", g, 0.0, 1.0)
+        object.__setattr__(self, "gammas", check_gammas("gammas", self.gammas, self.variants))
         check_choice("advised", self.advised, ADVISED)
         self.single_agent_config()  # the shared fields, checked as the single-agent study does
 

@@ -22,7 +22,6 @@ paper's lean rule and a centring rule, with x tiled so that Φ and Q can see the
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +34,7 @@ from advice import Advisor, SarsaAgent, StepSize, one_hot, signals
 from advice.preference_signals import SumSignal
 from advice.registry import RegistryError
 from advice.tile_coding import CART_POLE_VARIABLES, cart_pole_tiling
-from advice.validation import check_choice, check_int, check_number
+from advice.validation import check_choice, check_int, check_names, check_number
 from envs import GridWorldEnv
 from envs.cart_pole import CartPoleEnv
 from experiments.plots import plot_learning_curves
@@ -127,16 +126,7 @@ class PreferenceConfig:
         for name in ("grid_c", "grid_own_betas", "cp_c", "cp_own_betas"):
             object.__setattr__(self, name, tuple(float(x) for x in getattr(self, name)))
         for name, allowed in (("tasks", PREFERENCE_TASKS), ("variants", PREFERENCE_VARIANTS)):
-            values = getattr(self, name)
-            if not values:
-                raise ValueError(f"{name} must name at least one of {', '.join(allowed)}")
-            for v in values:
-                if v not in allowed:
-                    close = difflib.get_close_matches(str(v), allowed, n=1)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
-                    raise ValueError(
-                        f"{name}: unknown {v!r}{hint}; allowed: {', '.join(allowed)}"
-                    )
+            check_names(name, getattr(self, name), allowed)
         check_number("convergence_threshold", self.convergence_threshold, 0.0, None,
                      low_open=True)
         for p in ("grid", "cp"):

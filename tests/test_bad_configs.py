@@ -24,6 +24,7 @@ from envs.cart_pole import INTEGRATORS
 from experiments.cli import RESULTS
 from experiments.config import ConfigError, ConfigTypeError, from_dict, load_toml
 from experiments.multi_agent import ADVISED
+from experiments.sparse_advice import LEARNING_METHODS
 
 CLASSES = list(dict.fromkeys(cls for cls, _, _ in RESULTS.values()))
 
@@ -34,7 +35,7 @@ POSITIVE = {"alpha", "tau", "beta", "time_step", "force", "convergence_threshold
 #: Integer fields that may be 0 (all others must be >= 1).
 NATURAL = {"seed", "hash_size", "warmup_episodes"}
 CHOICES = {"alpha_every": EVERY, "alpha_form": FORMS, "traces": ("replacing", "accumulating"),
-           "integrator": INTEGRATORS, "advised": ADVISED}
+           "integrator": INTEGRATORS, "advised": ADVISED, "learning_method": LEARNING_METHODS}
 #: The names each list-of-names field allows (others: the names of its default).
 SIGNALS = tuple(signals.ids())
 NAMES = {"tiling": CART_POLE_VARIABLES, "cp_tiling": CART_POLE_VARIABLES,
