@@ -81,8 +81,8 @@ def test_one_agent_study_equals_the_single_agent_grid_study():
 # --- two agents: each learns on its own transitions, with its own advice --------------------
 
 
-class RecordingGrid(MultiGridVectorEnv):
-    """The multi-agent grid, recording what each step was given and returned."""
+class Recording:
+    """A vector env mixin recording what each step was given and returned."""
 
     def reset(self, **kwargs):
         obs, info = super().reset(**kwargs)
@@ -90,10 +90,17 @@ class RecordingGrid(MultiGridVectorEnv):
         return obs, info
 
     def step(self, actions):
-        live_before = self.live
+        live_before = self.live_mask()
         out = super().step(actions)
         self.calls.append((live_before, np.array(actions), *(x.copy() for x in out[:4])))
         return out
+
+
+class RecordingGrid(Recording, MultiGridVectorEnv):
+    """The multi-agent grid, recorded."""
+
+    def live_mask(self):
+        return self.live
 
 
 def replay_one_run(calls, first_obs, r, k, solo, episodes):
@@ -128,6 +135,22 @@ def replay_one_run(calls, first_obs, r, k, solo, episodes):
     return np.array(steps), np.array(shaping), np.array(returns)
 
 
+def check_replays(venv, log, learner, k, episodes, make_solo):
+    """For every run r, a one-run learner ``make_solo(r)`` replaying agent k's transitions ends
+    with the same steps, shaping, returns, Q, Φ and α as the runner's ``learner``."""
+    for r in range(venv.num_envs):
+        solo = make_solo(r)
+        steps, shaping, returns = replay_one_run(
+            venv.calls, venv.first_obs, r, k, solo, episodes
+        )
+        np.testing.assert_array_equal(steps, log.steps[r, :, k])
+        np.testing.assert_allclose(shaping, log.shaping[r, :, k])
+        np.testing.assert_array_equal(returns, log.returns[r, :, k])
+        np.testing.assert_array_equal(solo.q[0], learner.q[r])
+        np.testing.assert_array_equal(solo.phi[0], learner.phi[r])
+        assert solo.alpha[0] == learner.alpha[r]
+
+
 @pytest.fixture(scope="module")
 def two_agent_run():
     """agent_0 with dynamic advice, agent_1 with non-PB advice (c = 0.5), on a 5 x 5 grid."""
@@ -148,33 +171,16 @@ def test_each_agent_learns_as_a_single_agent_on_its_own_transitions(two_agent_ru
     venv, advisors, learners, log, episodes = two_agent_run
     name = venv.possible_agents[k]
     seeds = agent_seeds(7, venv.num_envs, 2)[k]
-    for r in range(venv.num_envs):
-        solo = SarsaAgent(4, one_hot((5, 5)), advisors[name], runs=1, gamma=0.99, epsilon=0.1,
-                          alpha=StepSize(0.05, 0.999), seed=[seeds[r]])
-        steps, shaping, returns = replay_one_run(
-            venv.calls, venv.first_obs, r, k, solo, episodes
-        )
-        np.testing.assert_array_equal(steps, log.steps[r, :, k])
-        np.testing.assert_allclose(shaping, log.shaping[r, :, k])
-        np.testing.assert_array_equal(returns, log.returns[r, :, k])
-        np.testing.assert_array_equal(solo.q[0], learners[k].q[r])
-        np.testing.assert_array_equal(solo.phi[0], learners[k].phi[r])
-        assert solo.alpha[0] == learners[k].alpha[r]
+    check_replays(venv, log, learners[k], k, episodes, lambda r: SarsaAgent(
+        4, one_hot((5, 5)), advisors[name], runs=1, gamma=0.99, epsilon=0.1,
+        alpha=StepSize(0.05, 0.999), seed=[seeds[r]]))
 
 
-class RecordingCartPole(MultiCartPoleVectorEnv):
-    """The multi-agent cart-pole, recording what each step was given and returned."""
+class RecordingCartPole(Recording, MultiCartPoleVectorEnv):
+    """The multi-agent cart-pole, recorded (all agents live until the episode ends)."""
 
-    def reset(self, **kwargs):
-        obs, info = super().reset(**kwargs)
-        self.first_obs, self.calls = obs.copy(), []
-        return obs, info
-
-    def step(self, actions):
-        live_before = np.repeat(~self._done[:, None], self.n_agents, axis=1)
-        out = super().step(actions)
-        self.calls.append((live_before, np.array(actions), *(x.copy() for x in out[:4])))
-        return out
+    def live_mask(self):
+        return np.repeat(~self._done[:, None], self.n_agents, axis=1)
 
 
 @pytest.mark.parametrize("k", [0, 1])
@@ -195,16 +201,8 @@ def test_each_cart_pole_agent_learns_as_a_single_agent_on_its_own_transitions(k)
     log = run_independent_learners(venv, learners, episodes)
     name = venv.possible_agents[k]
     seeds = agent_seeds(seed, runs, 2)[k]
-    for r in range(runs):
-        solo = SarsaAgent(2, tiling, advisors[name], runs=1, seed=[seeds[r]], **kwargs)
-        steps, shaping, returns = replay_one_run(
-            venv.calls, venv.first_obs, r, k, solo, episodes
-        )
-        np.testing.assert_array_equal(steps, log.steps[r, :, k])
-        np.testing.assert_allclose(shaping, log.shaping[r, :, k])
-        np.testing.assert_array_equal(returns, log.returns[r, :, k])
-        np.testing.assert_array_equal(solo.q[0], learners[k].q[r])
-        np.testing.assert_array_equal(solo.phi[0], learners[k].phi[r])
+    check_replays(venv, log, learners[k], k, episodes, lambda r: SarsaAgent(
+        2, tiling, advisors[name], runs=1, seed=[seeds[r]], **kwargs))
     assert (log.shaping[:, :, 1] == 0).all() and (log.shaping[:, :, 0] != 0).any()
 
 
