@@ -48,7 +48,9 @@ def _config_options(parser: argparse.ArgumentParser, cls) -> None:
     hints = get_type_hints(cls)
     for f in dataclasses.fields(cls):
         hint = hints[f.name]
-        if str(hint).startswith("tuple"):
+        if str(hint).startswith("tuple[tuple"):
+            kind, metavar = _nested, "X:Y,X:Y,..."
+        elif str(hint).startswith("tuple"):
             kind, metavar = (lambda s: [x.strip() for x in s.split(",") if x.strip()]), "A,B,..."
         elif hint is bool:
             kind, metavar = _boolean, "true|false"
@@ -58,6 +60,21 @@ def _config_options(parser: argparse.ArgumentParser, cls) -> None:
             f"--{f.name.replace('_', '-')}", dest=f.name, type=kind, metavar=metavar,
             default=None, help=docs.get(f.name, ""),
         )
+
+
+def _nested(text: str) -> list[list]:
+    """``2:2,4:4`` as ``[[2, 2], [4, 4]]`` (numbers where they parse; the config checks)."""
+
+    def number(x: str):
+        for kind in (int, float):
+            try:
+                return kind(x)
+            except ValueError:
+                pass
+        return x
+
+    return [[number(v.strip()) for v in item.split(":")] for item in text.split(",")
+            if item.strip()]
 
 
 def _boolean(text: str) -> bool:
@@ -105,9 +122,18 @@ def _reproduce(args) -> int:
     out = args.out or f"results/{args.result}"
     run_result(args.result, config, out=out, progress=None if not args.quiet else False,
                **_where(args))
-    print((Path(out) / "summary.md").read_text())
-    print(f"Results written to {out}/ (episodes.csv, summary.md, summary.csv, tests.csv, PNG).")
+    _print_outputs(Path(out))
     return 0
+
+
+def _print_outputs(out: Path) -> None:
+    """Print the run's markdown summary, and list the files it wrote."""
+    summary = next((out / n for n in ("summary.md", "sensitivity.md", "report.md")
+                    if (out / n).exists()), None)
+    if summary is not None:
+        print(summary.read_text())
+    written = sorted(p.name for p in out.iterdir() if p.is_file() and p.name != "manifest.json")
+    print(f"Results written to {out}/ ({', '.join(written)}; records in records/).")
 
 
 def _sweep(args) -> int:
@@ -118,9 +144,7 @@ def _sweep(args) -> int:
     out = args.out or f"results/sweep-{args.result}"
     run_sweep(args.result, list(args.grid), base=_config_from_args(args), out=out,
               progress=None if not args.quiet else False, **_where(args))
-    print((Path(out) / "report.md").read_text())
-    print(f"Sweep written to {out}/ (records/, report.md, report.csv, report-tests.csv, "
-          "curves.png, points.png).")
+    _print_outputs(Path(out))
     return 0
 
 

@@ -6,7 +6,8 @@ The paper's Discussion leaves the choice open. Both forms use dynamic advice (Eq
   Σ_i c_i R†_i, c = 1, one Φ;
 * ``per-signal``: one advisor per signal, advisor i with c_i and its own Φ_i;
 * ``per-signal-own-beta``: the same with a step size β_i per advisor (only this form can);
-* ``first-only``: the first signal alone at c_1 (the paper's single advice); ``base``: none.
+* ``strongest-only``: the signal with the largest c_i alone (on the cart-pole the paper's
+  lean rule); ``base``: none.
 
 With one β, one ν and TD(0), Φ's update (Eq. 11) and the shaping (Eq. 13) are linear in the
 reward, so Σ_i Φ_i = Φ and Σ_i f_i = f on the same trajectory: the two forms are one learner up

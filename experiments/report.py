@@ -39,7 +39,7 @@ __all__ = [
 #: Record columns that are measurements of an episode; every other column (but ``task``,
 #: ``point``, ``run``, ``episode``) is a condition: the variant, a swept field, γ, ...
 MEASURES = ("steps", "return", "shaping", "truncated", "team_steps")
-_NOT_CONDITIONS = ("task", "point", "run", "episode", "agent")
+_NOT_CONDITIONS = ("record", "point", "run", "episode", "agent")
 
 
 def findings(
@@ -170,8 +170,11 @@ def prepare_results(path: str | Path, value: str = "steps"):
     frame = load_results(path)
     manifest = dict(frame.attrs)
     if {"run", "episode"} <= set(frame.columns):
-        # Records of another kind (no run and episode, e.g. a learned Φ) are left out.
+        # Records of another kind (no run and episode, or no value, e.g. a learned Φ's
+        # per-episode change) are left out.
         episodes = frame["run"].notna() & frame["episode"].notna()
+        if value in frame.columns:
+            episodes &= frame[value].notna()
         manifest["other_rows"] = int((~episodes).sum())
         frame = frame[episodes].dropna(axis=1, how="all").astype({"run": int, "episode": int})
     else:

@@ -45,6 +45,7 @@ __all__ = [
     "predicted_shaping",
     "reproduce_nu_sweep",
     "run_learning",
+    "stuck_runs",
     "LEARNING_METHODS",
 ]
 
@@ -94,6 +95,10 @@ class SparseAdviceConfig:
             raise ValueError("nus must give at least one ν in [0, 1]")
         for v in self.nus:
             check_number("nus", v, 0.0, 1.0)
+        labels = [f"{v:g}" for v in self.nus]  # records and labels name ν this way
+        repeated = sorted({x for x in labels if labels.count(x) > 1})
+        if repeated:
+            raise ValueError(f"nus must be distinct; repeated: {', '.join(repeated)}")
         check_int("size", self.size, low=2)
         cells = tuple(tuple(int(x) for x in c) for c in self.cells)
         object.__setattr__(self, "cells", cells)
@@ -296,6 +301,28 @@ def run_learning(config: SparseAdviceConfig, nu: float | None) -> pd.DataFrame:
     return log.to_frame(variant="Base" if nu is None else f"ν = {nu:g}")
 
 
+def stuck_runs(frame: pd.DataFrame, config: SparseAdviceConfig) -> pd.DataFrame:
+    """Per learner, the runs whose last 10 episodes average more than twice the shortest path.
+
+    Each count is compared with the last ν's (the paper's ν = 1 by default) by Fisher's exact
+    test (two-sided).
+    """
+    from scipy.stats import fisher_exact
+
+    limit = 4 * (config.size - 1)  # twice the shortest path from corner to corner
+    last = frame[frame.episode >= frame.episode.max() - 9]
+    means = last.groupby(["variant", "run"], sort=False).steps.mean()
+    stuck = (means > limit).groupby(level="variant", sort=False).agg(["sum", "count"])
+    ref = f"ν = {config.nus[-1]:g}"
+    rows = []
+    for variant, (k, n) in stuck.iterrows():
+        k_ref, n_ref = stuck.loc[ref]
+        p = fisher_exact([[k, n - k], [k_ref, n_ref - k_ref]]).pvalue
+        rows.append({"learner": variant, "runs stuck": int(k), "runs": int(n),
+                     f"p against {ref}": "" if variant == ref else f"{p:.2g}"})
+    return pd.DataFrame(rows)
+
+
 def reproduce_nu_sweep(
     config: SparseAdviceConfig | None = None,
     out: str | Path = "results/nu-sweep",
@@ -351,6 +378,10 @@ def reproduce_nu_sweep(
         to_markdown(format_mean_se(summary_table(frame))), "",
         "Paired t-tests on the per-run sums of steps:", "",
         to_markdown(shown, index=False), "",
+        f"Runs still off the shortest path at the end (mean steps over the last 10 episodes "
+        f"above twice the shortest path, {4 * (config.size - 1)}), and Fisher's exact test "
+        f"of each count against ν = {config.nus[-1]:g}'s:", "",
+        to_markdown(stuck_runs(frame, config), index=False), "",
         "![learning](nu-sweep-learning.png)", "![shaping](nu-sweep-shaping.png)", "",
     ]
     atomic_write_text(out / "summary.md", "\n".join(parts))

@@ -251,12 +251,20 @@ class ResultStore:
         path = self.record_path(task)
         if not path.exists():
             return False
-        problem = verify_record(path, task)
+        problem = self._problem(path, task)
         if problem is None:
             return True
         warnings.warn(f"record {path} does not verify: {problem}; it will be recomputed",
                       RecordWarning, stacklevel=2)
         return False
+
+    def _problem(self, path: Path, task: str) -> str | None:
+        """Why the record at ``path`` is not this store's finished ``task`` (None if it is)."""
+        _, info, problem = _verified(path, task)
+        if problem is None and info.get("config_hash", self.hash) != self.hash:
+            problem = (f"it was written for another configuration (hash "
+                       f"{info['config_hash']}, this one {self.hash})")
+        return problem
 
     def save(self, task: str, frame: pd.DataFrame) -> None:
         """Write the record of ``task`` atomically, then its check file (sha256, size, rows)."""
@@ -268,6 +276,7 @@ class ResultStore:
         atomic_write_bytes(path, data)
         check = {
             "task": task,
+            "config_hash": self.hash,
             "sha256": hashlib.sha256(data).hexdigest(),
             "bytes": len(data),
             "rows": len(frame),
@@ -284,7 +293,13 @@ class ResultStore:
                 f"no record of task {task!r} in {self.root} (looked for {path.name}); "
                 f"records there: {', '.join(done) or 'none'}"
             )
-        return _read_verified(path, task)[0]
+        frame, info = _read_verified(path, task)
+        if info.get("config_hash", self.hash) != self.hash:
+            raise ConfigMismatchError(
+                f"record {path} was written for another configuration (hash "
+                f"{info['config_hash']}, this one {self.hash}); re-run to recompute it"
+            )
+        return frame
 
     def load_all(self, tasks) -> pd.DataFrame:
         """All records of ``tasks`` as one tidy frame, in the order given."""
@@ -320,8 +335,9 @@ def load_results(path: str | Path, on_invalid: str = "raise") -> pd.DataFrame:
     """All records of an experiment directory as one tidy frame, for notebooks.
 
     One row per record row (run × episode, and agent where a study has several), with a
-    ``task`` column naming the record (e.g. the variant, or variant and γ) unless the records
-    already have one. Records are in the order of their file names.
+    ``record`` column naming the record it came from (its task: e.g. the variant, or variant
+    and γ); a record's own columns (a study's ``task``, say) are kept as they are. Records are
+    in the order of their file names.
 
     Args:
         path: The experiment directory (the ``--out`` of a run: ``manifest.json``, ``records/``).
@@ -351,11 +367,11 @@ def load_results(path: str | Path, on_invalid: str = "raise") -> pd.DataFrame:
                           RecordWarning, stacklevel=2)
             continue
         task = info.get("task", record.stem)
-        if "task" not in frame.columns:
-            frame.insert(0, "task", task)
+        if "record" not in frame.columns:
+            frame.insert(0, "record", task)
         frames.append(frame)
         tasks.append(task)
-    frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"task": []})
+    frame = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"record": []})
     frame.attrs.update(
         experiment=manifest.get("experiment"),
         config=manifest["config"],

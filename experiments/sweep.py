@@ -253,8 +253,8 @@ def make_grid(
         if field in seen:
             raise ValueError(f"grid: field {field!r} is given twice; give all its values at once")
         seen.add(field)
-        if isinstance(values, (str, bytes)):
-            values = [values]
+        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+            values = [values]  # one value (a TOML scalar, say) is a grid of one
         converted = tuple(_convert(field, hints[field], v) for v in values)
         if not converted:
             raise ValueError(f"grid: {field}: no values given; allowed: {_describe(hints[field])}")
@@ -322,12 +322,12 @@ def point_config(base, point):
 
 
 def _load_directory(path: Path) -> pd.DataFrame:
-    """The records of one result directory, without the loader's ``task`` column and attrs."""
+    """The records of one result directory, without the loader's ``record`` column and attrs."""
     from experiments.store import load_results
 
     frame = load_results(path)
     frame.attrs = {}
-    return frame.drop(columns=["task"], errors="ignore")
+    return frame.drop(columns=["record"], errors="ignore")
 
 
 def collect_records(path: str | Path) -> pd.DataFrame:
@@ -428,6 +428,8 @@ def run_sweep(
         raise ValueError(
             f"base: {result} takes a {cls.__name__}; got {type(base).__name__}"
         )
+    if isinstance(grid, str):
+        grid = [grid]  # one "FIELD=V1,V2" item
     if isinstance(grid, Sequence) and grid and all(isinstance(g, str) for g in grid):
         grid = parse_grid(cls, grid, result)
     else:

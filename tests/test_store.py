@@ -78,7 +78,7 @@ def test_damaged_record_is_not_finished_and_not_loaded(store, damage):
         load_results(store.root)
     with pytest.warns(RecordWarning, match="skipping record"):
         partial = load_results(store.root, on_invalid="skip")
-    assert set(partial.task) == {"static pb"}
+    assert set(partial.record) == {"static pb"}
     store.save("base", frame("Base"))  # recomputing restores it
     assert store.has("base")
 
@@ -93,10 +93,10 @@ def test_missing_record_is_silent_and_load_names_what_exists(store):
 
 def test_load_results_is_tidy_with_manifest(store):
     df = load_results(store.root)
-    assert list(df.columns) == ["task", "variant", "run", "episode", "steps", "return"]
+    assert list(df.columns) == ["record", "variant", "run", "episode", "steps", "return"]
     assert len(df) == 12
-    assert df.task.tolist() == ["base"] * 6 + ["static pb"] * 6  # file-name order
-    pd.testing.assert_frame_equal(df[df.task == "base"].drop(columns="task"),
+    assert df.record.tolist() == ["base"] * 6 + ["static pb"] * 6  # file-name order
+    pd.testing.assert_frame_equal(df[df.record == "base"].drop(columns="record"),
                                   frame("Base"))
     assert df.attrs["experiment"] == "figure-1a"
     assert df.attrs["config"]["runs"] == 2 and df.attrs["config"]["variants"] == ["base"]
@@ -147,3 +147,16 @@ def test_unreadable_manifest_is_a_clear_error(store, text):
     (store.root / "manifest.json").write_text(text, errors="surrogateescape")
     with pytest.raises(CorruptRecordError, match="manifest.json is unreadable"):
         ResultStore(store.root, CONFIG, experiment="figure-1a")
+
+
+def test_record_of_another_config_is_recomputed_not_loaded(tmp_path):
+    """With the manifest gone, a new config must not take over the old config's records."""
+    old = ResultStore(tmp_path, GridFigureConfig(runs=2), experiment="figure-1a")
+    old.save("base", frame("Base"))
+    (tmp_path / "manifest.json").unlink()
+    new = ResultStore(tmp_path, GridFigureConfig(runs=3), experiment="figure-1a")
+    with pytest.warns(RecordWarning, match="written for another configuration"):
+        assert not new.has("base")
+    with pytest.raises(ConfigMismatchError, match="written for another configuration"):
+        new.load("base")
+    assert old.has("base")  # the same config still recognises its own record
