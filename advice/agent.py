@@ -213,14 +213,14 @@ class SarsaAgent:
         key = state.shape[0]
         if key in self._checked:
             return
-        for adv in self._active_advisors:
+        for k, adv in enumerate(self._active_advisors):  # the params the loop passes
             if adv.method.needs_signal:
                 sig = adv.signal
-                args = (state, 0, state, np.asarray(sig.params, dtype=np.float64))
+                args = (state, 0, state, self._adv[1][k])
                 _check_output(adv.name, "signal", sig.name, sig.kernel, args, state.shape)
             if adv.method.needs_potential:
                 pot = adv.potential
-                args = (state, np.asarray(pot.params, dtype=np.float64))
+                args = (state, self._adv[3][k])
                 _check_output(adv.name, "potential", pot.name, pot.kernel, args, state.shape)
         self._checked.add(key)
 
@@ -431,7 +431,7 @@ class SarsaAgent:
 def _plugin_params(advisor: str, plugin) -> np.ndarray:
     """A plugin's ``params`` as the float64 vector its kernel receives."""
     try:
-        params = np.ascontiguousarray(plugin.params, dtype=np.float64)
+        params = np.asarray(plugin.params, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise PluginError(
             f"advisor {advisor!r}: {plugin.name}.params must be a float vector; got "
@@ -442,7 +442,7 @@ def _plugin_params(advisor: str, plugin) -> np.ndarray:
             f"advisor {advisor!r}: {plugin.name}.params must be a 1-D float vector; got shape "
             f"{params.shape}"
         )
-    return params
+    return np.ascontiguousarray(params)
 
 
 def _check_output(advisor, kind, name, kernel, args, shape):

@@ -43,7 +43,8 @@ class StatePotential:
     The protocol (see ``docs/writing-plugins.md``):
 
     * **kernel receives** one run's state, a row of the agent's ``(runs, d)`` float64 state
-      batch, and this plugin's float64 ``params``; it must not write to them.
+      batch, and this plugin's float64 ``params``; it must not write to them, nor keep,
+      return or box them: they are borrowed views (``advice.borrowed``), valid during the call.
     * **kernel returns** one finite float64, Φ(s). It is compiled with ``@njit`` (nopython;
       ``cache=True`` is fine) and called inside the compiled loop for s and s′ of every
       transition (``static-pb``: F = γΦ(s′) − Φ(s), Eq. 7).

@@ -130,16 +130,25 @@ class GridCells(AdviceSignal):
         self.params = arr.reshape(-1)
 
 
+_PAIRS: dict[tuple, object] = {}
+
+
 def _pair_kernel(kernel_a, kernel_b, n_a: int):
-    """Compile w_a R†_a + w_b R†_b; ``params`` = (w_a, w_b, params_a (n_a), params_b)."""
+    """Compile w_a R†_a + w_b R†_b; ``params`` = (w_a, w_b, params_a (n_a), params_b).
 
-    @njit
-    def kernel(state, action, next_state, params):
-        a = kernel_a(state, action, next_state, params[2:2 + n_a])
-        b = kernel_b(state, action, next_state, params[2 + n_a:])
-        return params[0] * a + params[1] * b
+    Memoised, so sums of the same signals share one kernel (and one compiled learning loop).
+    """
+    key = (kernel_a, kernel_b, n_a)
+    if key not in _PAIRS:
 
-    return kernel
+        @njit
+        def kernel(state, action, next_state, params):
+            a = kernel_a(state, action, next_state, params[2:2 + n_a])
+            b = kernel_b(state, action, next_state, params[2 + n_a:])
+            return params[0] * a + params[1] * b
+
+        _PAIRS[key] = kernel
+    return _PAIRS[key]
 
 
 def sum_kernel(kernels: Sequence, params: Sequence[np.ndarray], weights: Sequence[float]):

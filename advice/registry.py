@@ -221,7 +221,10 @@ class Registry:
         Forgets the entry-point plugins found so far and their failures, invalidates the
         import system's caches (:func:`importlib.invalidate_caches`) and re-reads the group, so
         that a package installed, removed or fixed while the process runs is seen. Plugins
-        registered in code are kept; objects made earlier are not touched.
+        registered in code are kept; objects made earlier are not touched. A plugin module
+        that was already imported is not imported again (Python keeps it in ``sys.modules``):
+        after fixing one that imported but lacked its attribute, restart the process or
+        ``importlib.reload`` the module.
         """
         for id in [i for i, s in self._specs.items() if s.group is not None]:
             self.unregister(id)

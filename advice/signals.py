@@ -43,7 +43,9 @@ class AdviceSignal:
     * **kernel receives** one run's transition: ``state`` and ``next_state`` are rows of the
       agent's ``(runs, d)`` float64 state batch (the environment's observation as float64,
       e.g. the grid's ``(x, y)``, the cart-pole's ``(x, ẋ, ξ, ξ̇)``), ``action`` the int64
-      action taken, ``params`` this plugin's float64 vector. It must not write to them.
+      action taken, ``params`` this plugin's float64 vector. It must not write to them, nor
+      keep, return or box them (no ``objmode``, no ``print`` of an array): they are borrowed
+      views of the learner's arrays (``advice.borrowed``), valid only during the call.
       Methods that read R† as a state-action potential Φ(s, a) (myopic PB, look-back, and
       their action bias) call it with ``next_state`` = ``state`` and every action.
     * **kernel returns** one finite float64: R†(s, a, s′) unscaled (the advisor multiplies by

@@ -10,6 +10,7 @@ numpy, joblib or pandas.
 
 import dataclasses
 import math
+import re
 from importlib import resources
 from typing import get_type_hints
 
@@ -180,7 +181,10 @@ def check_refused(cls, data, field):
     with pytest.raises(ConfigError) as info:
         from_dict(cls, data)
     message = str(info.value)
-    assert field in message, message
+    if field.isidentifier():  # by name, as a word: "nu" is not in "number", "gamma" in "gammas"
+        assert re.search(rf"(?<![\w.]){re.escape(field)}(?![\w])", message), message
+    else:  # a generated unknown key, as the message quotes it
+        assert field in message, message
     assert message.startswith(cls.__name__), message
     assert type(info.value).__module__ == "experiments.config"
 

@@ -2,6 +2,8 @@
 
 import numpy as np
 from numba import njit
+from numba.core import types
+from numba.extending import intrinsic
 
 from advice.borrowed import borrowed
 
@@ -40,3 +42,26 @@ def test_borrowed_strided_view_keeps_layout():
     assert _column_view(a) == 24
     np.testing.assert_array_equal(a[:, 1], -np.ones(4))
     assert a[:, [0, 2]].sum() == 0.0
+
+
+@intrinsic
+def _meminfo_address(typingctx, arr):
+    """The address of an array's meminfo (its reference count), 0 when it has none."""
+
+    def codegen(context, builder, signature, args):
+        a = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.ptrtoint(a.meminfo, context.get_value_type(types.intp))
+
+    return types.intp(arr), codegen
+
+
+@njit
+def _meminfos(a):
+    (b,) = borrowed((a,))
+    return _meminfo_address(a), _meminfo_address(borrowed(a)), _meminfo_address(b)
+
+
+def test_borrowed_views_carry_no_reference_count():
+    own, lent, in_tuple = _meminfos(np.zeros(3))
+    assert own != 0
+    assert lent == 0 and in_tuple == 0

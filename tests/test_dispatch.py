@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from numba import njit
 
-from advice import Advisor, PluginError, SarsaAgent, one_hot, signals
+from advice import Advisor, PluginError, SarsaAgent, StatePotential, one_hot, signals
 from advice.dispatch import kernel_chain
+from envs import GridWorldEnv
 
 
 @njit
@@ -54,9 +55,29 @@ def test_chains_are_shared_and_need_a_kernel():
         kernel_chain([])
 
 
-def test_plugin_params_must_be_a_vector():
+@pytest.mark.parametrize("params, shape", [(np.zeros((2, 2)), r"\(2, 2\)"), (5.0, r"\(\)")])
+def test_plugin_params_must_be_a_vector(params, shape):
     sig = signals.make("grid/right-down-v0")
-    sig.params = np.zeros((2, 2))
-    with pytest.raises(PluginError, match="params must be a 1-D float vector; got shape"):
+    sig.params = params
+    with pytest.raises(PluginError, match=f"params must be a 1-D float vector; got shape {shape}"):
         SarsaAgent(n_actions=4, features=one_hot((3, 3)),
                    advisors=[Advisor("dynamic-pb-vf", signal=sig)], runs=1, seed=0)
+
+
+@njit
+def _nan_off_start(s, p):
+    return np.nan if s[0] > 0 else 0.0
+
+
+class NaNAwayFromStart(StatePotential):
+    """Φ = NaN anywhere but the first column (passes the start-state check, fails later)."""
+
+    kernel = staticmethod(_nan_off_start)
+
+
+def test_a_non_finite_potential_behind_a_signal_advisor_is_named():
+    advisors = [Advisor("dynamic-pb-vf", signal="grid/right-down-v0", name="first"),
+                Advisor("static-pb", potential=NaNAwayFromStart(), name="second")]
+    agent = SarsaAgent(4, one_hot((4, 4)), advisors, runs=2, seed=0)
+    with pytest.raises(PluginError, match="advisor 'second': potential NaNAwayFromStart"):
+        agent.run(GridWorldEnv(size=4), 3, progress=False)

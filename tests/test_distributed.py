@@ -6,14 +6,13 @@ import os
 import sys
 import threading
 
+import distributed  # in the test extra: a broken install fails here rather than skipping
 import pandas as pd
 import pytest
 
 from experiments.cart_pole import CartPoleConfig, sweep_gamma, task_name
 from experiments.parallel import BACKENDS, run_tasks
 from experiments.store import ResultStore
-
-distributed = pytest.importorskip("distributed")
 
 #: One task (base at γ = 0.9), tiny: the run is mostly compiling the agent's kernels, once in
 #: this process and once in the cluster's worker (in parallel). Many tasks over both workers
