@@ -225,3 +225,17 @@ def test_records_are_identical_with_one_and_two_workers(tmp_path, monkeypatch):
     report_results(tmp_path / "w1")
     tests = pd.read_csv(tmp_path / "w1" / "report-tests.csv")
     assert set(tests[tests.comparison == "points"].test) == {"Welch t"}
+
+
+def test_real_agent_records_are_identical_with_one_and_two_workers(tmp_path):
+    """The Figure 1a learners themselves (not a stand-in): one process or two, same bytes."""
+    base = GridFigureConfig(runs=2, episodes=3, size=4, max_steps=60,
+                            variants=("base", "dynamic-pb-vf"))
+    for workers in (1, 2):
+        run_sweep("figure-1a", ["gamma=0.9,0.99"], base=base, out=tmp_path / f"w{workers}",
+                  workers=workers, progress=False, report=False)
+    one = {p.name: p.read_bytes() for p in (tmp_path / "w1" / "records").glob("*.csv")}
+    two = {p.name: p.read_bytes() for p in (tmp_path / "w2" / "records").glob("*.csv")}
+    assert len(one) == 2 and one == two
+    frame = load_results(tmp_path / "w1")
+    assert frame.steps.max() > 6  # learning happened: not every episode on the shortest path
