@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
+from envs.actions import batch_actions
 from envs.kernel import EnvKernel
 
 __all__ = [
@@ -411,16 +412,7 @@ class CartPoleVectorEnv(VectorEnv):
         return self._states.astype(np.float32), {}
 
     def step(self, actions):
-        actions = np.asarray(actions)
-        if (
-            actions.shape != (self.num_envs,)
-            or not np.issubdtype(actions.dtype, np.integer)
-            or np.any((actions < 0) | (actions > 1))
-        ):
-            raise ValueError(
-                f"actions must be {self.num_envs} integers in {{0, 1}}; got {actions!r}"
-            )
-        actions = actions.astype(np.int64)
+        actions = batch_actions(actions, (self.num_envs,), 2)
         rewards = np.zeros(self.num_envs, dtype=np.float64)
         terminated = np.zeros(self.num_envs, dtype=bool)
         # Runs that ended on the previous step start afresh now (NEXT_STEP autoreset).

@@ -10,6 +10,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
+from envs.actions import batch_actions
 from envs.kernel import EnvKernel
 
 __all__ = [
@@ -237,9 +238,7 @@ class CounterexampleVectorEnv(VectorEnv):
         return self._states.astype(np.int64), {}
 
     def step(self, actions):
-        actions = np.asarray(actions, dtype=np.int64)
-        if actions.shape != (self.num_envs,) or np.any((actions < 0) | (actions > 3)):
-            raise ValueError(f"actions must be {self.num_envs} integers in 0..3; got {actions!r}")
+        actions = batch_actions(actions, (self.num_envs,), 4)
         rewards = np.zeros(self.num_envs, dtype=np.float64)
         terminated = np.zeros(self.num_envs, dtype=bool)
         _batch_step(self._states, actions, self._params, rewards, terminated)

@@ -13,6 +13,7 @@ from gymnasium.vector.utils import batch_space
 from numba import njit
 from pettingzoo import ParallelEnv
 
+from envs.actions import batch_actions
 from envs.cart_pole import (
     _FORCE,
     PUSH_LEFT,
@@ -360,17 +361,7 @@ class MultiCartPoleVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions)
-        if (
-            actions.shape != (self.num_envs, self.n_agents)
-            or not np.issubdtype(actions.dtype, np.integer)
-            or np.any((actions < 0) | (actions > 1))
-        ):
-            raise ValueError(
-                f"actions must be integers in {{0, 1}} of shape (num_envs, n_agents) = "
-                f"{(self.num_envs, self.n_agents)}; got {actions!r}"
-            )
-        actions = actions.astype(np.int64)
+        actions = batch_actions(actions, (self.num_envs, self.n_agents), 2)
         rewards = np.zeros(self.num_envs, dtype=np.float64)
         terminated = np.zeros(self.num_envs, dtype=bool)
         # Runs that ended on the previous step start afresh now (NEXT_STEP autoreset).

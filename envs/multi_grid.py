@@ -13,6 +13,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 from pettingzoo.utils.wrappers import BaseWrapper
 
+from envs.actions import batch_actions
 from envs.grid_world import DOWN, LEFT, RIGHT, UP, grid_step
 
 __all__ = [
@@ -511,17 +512,7 @@ class MultiGridVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions)
-        if (
-            actions.shape != (self.num_envs, self.n_agents)
-            or not np.issubdtype(actions.dtype, np.integer)
-            or np.any((actions < 0) | (actions > 3))
-        ):
-            raise ValueError(
-                f"actions must be integers in 0..3 of shape (num_envs, n_agents) = "
-                f"{(self.num_envs, self.n_agents)}; got {actions!r}"
-            )
-        actions = actions.astype(np.int64)
+        actions = batch_actions(actions, (self.num_envs, self.n_agents), 4)
         rewards = np.zeros((self.num_envs, self.n_agents), dtype=np.float64)
         terminated = np.zeros((self.num_envs, self.n_agents), dtype=bool)
         # Runs that ended on the previous step start afresh now (NEXT_STEP autoreset).

@@ -1,5 +1,6 @@
 """Invalid parameters raise errors that name the parameter, the value and what is allowed."""
 
+import numpy as np
 import pytest
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
@@ -71,3 +72,18 @@ def test_env_and_features_of_different_state_dimension():
     agent = SarsaAgent(4, cart_pole_tiling(), runs=1)
     with pytest.raises(ValueError, match="state dimension: env GridWorld.* 2 variables.* read 4"):
         agent.run(GridWorldEnv(size=4), 1)
+
+
+@pytest.mark.parametrize("actions, match", [
+    (np.array([1.7, 0.0]), r"integers in 0\.\.3 of shape \(num_envs,\) = \(2,\)"),
+    (np.array([4, 0]), r"integers in 0\.\.3"),
+    (np.array([0, 1, 2]), r"\(num_envs,\) = \(2,\); got"),
+])
+def test_vector_env_refuses_bad_action_batches(actions, match):
+    """Floats are refused, not truncated; out-of-range and wrong-length batches too."""
+    from envs import GridWorldVectorEnv
+
+    venv = GridWorldVectorEnv(num_envs=2, size=4)
+    venv.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        venv.step(actions)
