@@ -49,6 +49,7 @@ from advice import Advisor, SarsaAgent, StepSize, kernels, one_hot
 from envs import GridWorldEnv
 from experiments import benchmark_cart_pole as cart_pole
 from experiments.cart_pole import CART_POLE_VARIANTS, CartPoleConfig
+from experiments.plain_select import epsilon_greedy
 
 __all__ = [
     "VARIANTS",
@@ -223,27 +224,8 @@ class PlainSarsa:
         return qs
 
     def select(self, r: int, qs: list[float]) -> int:
-        """ε-greedy on ``qs`` with run ``r``'s generator, ties broken uniformly at random.
-
-        Like the library's kernel: a uniform draw u decides exploration, an integer in
-        [0, n) is ``int(u * n)``, and ties are broken by reservoir sampling (each of the k
-        tied maxima is kept with probability 1/k).
-        """
-        random = self.rngs[r].random
-        if random() < self.epsilon:
-            return int(random() * len(qs))
-        best = qs[0]
-        count = 1
-        choice = 0
-        for b in range(1, len(qs)):
-            v = qs[b]
-            if v > best:
-                best, count, choice = v, 1, b
-            elif v == best:
-                count += 1
-                if int(random() * count) == 0:
-                    choice = b
-        return choice
+        """ε-greedy on ``qs`` with run ``r``'s generator (:func:`epsilon_greedy`)."""
+        return epsilon_greedy(self.rngs[r].random, qs, self.epsilon)
 
     def first_action(self, r: int, state: tuple[int, int]) -> int:
         """Run ``r``'s action in the first state of an episode."""

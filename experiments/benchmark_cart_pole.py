@@ -77,6 +77,7 @@ from experiments.cart_pole import (
     cart_pole_advisors,
     reproduce_table_1,
 )
+from experiments.plain_select import epsilon_greedy
 
 __all__ = [
     "TARGET_SPEEDUP",
@@ -306,26 +307,8 @@ class PlainCartPoleSarsa:
         return qs
 
     def select(self, r: int, qs: list[float]) -> int:
-        """ε-greedy on ``qs`` with run ``r``'s generator, ties broken uniformly at random.
-
-        Like the library's kernel: a uniform draw u decides exploration, an integer in
-        [0, n) is ``int(u * n)``, and ties are broken by reservoir sampling.
-        """
-        random = self.rngs[r].random
-        if random() < self.epsilon:
-            return int(random() * len(qs))
-        best = qs[0]
-        count = 1
-        choice = 0
-        for b in range(1, len(qs)):
-            v = qs[b]
-            if v > best:
-                best, count, choice = v, 1, b
-            elif v == best:
-                count += 1
-                if int(random() * count) == 0:
-                    choice = b
-        return choice
+        """ε-greedy on ``qs`` with run ``r``'s generator (:func:`epsilon_greedy`)."""
+        return epsilon_greedy(self.rngs[r].random, qs, self.epsilon)
 
     def first_action(self, r: int, state: Sequence[float], idx: np.ndarray) -> int:
         """Run ``r``'s action in the first state of an episode; its traces start at 0."""
