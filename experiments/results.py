@@ -40,6 +40,7 @@ from experiments.studies import (
 )
 
 __all__ = [
+    "MOVED_RUNNERS",
     "RESULTS",
     "ResultSpec",
     "load_target",
@@ -118,6 +119,29 @@ class ResultSpec:
 
 #: The results, by name.
 RESULTS: dict[str, ResultSpec] = {}
+
+#: Runners that moved, old ``"module:function"`` -> new: the studies went to
+#: :mod:`experiments.studies` (one module each). Sweep and tuning directories written before
+#: name the old runner in their manifests; their stores take this table and resume them.
+MOVED_RUNNERS: Mapping[str, str] = MappingProxyType({
+    "experiments.grid:reproduce_figure_1a": "experiments.studies.figure_1a:run_figure_1a",
+    "experiments.cart_pole:reproduce_table_1": "experiments.studies.table_1:run_table_1",
+    "experiments.cart_pole:sweep_gamma": "experiments.studies.gamma_sweep:run_gamma_sweep",
+    "experiments.sensitivity:run_sensitivity":
+        "experiments.studies.sensitivity:run_sensitivity",
+    "experiments.invariance:reproduce_counterexample":
+        "experiments.studies.counterexample:run_counterexample",
+    "experiments.invariance:reproduce_invariance_grid":
+        "experiments.studies.invariance_grid:run_invariance_grid",
+    "experiments.multi_agent:reproduce_multi_grid":
+        "experiments.studies.multi_grid:run_multi_grid",
+    "experiments.multi_agent:reproduce_multi_cart_pole":
+        "experiments.studies.multi_cart_pole:run_multi_cart_pole",
+    "experiments.preferences:reproduce_preferences":
+        "experiments.studies.preferences:run_preferences",
+    "experiments.sparse_advice:reproduce_nu_sweep": "experiments.studies.nu_sweep:run_nu_sweep",
+    "experiments.combining:reproduce_combining": "experiments.studies.combining:run_combining",
+})
 
 
 def register_result(spec: ResultSpec) -> ResultSpec:

@@ -51,6 +51,7 @@ import re
 import tempfile
 import warnings
 import weakref
+from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
 
@@ -292,6 +293,17 @@ def manifest_problem(manifest: dict) -> str | None:
     return None
 
 
+def _renamed_values(values, renamed: Mapping[str, str]):
+    """``values`` (a manifest's config) with every string that ``renamed`` names replaced."""
+    if isinstance(values, dict):
+        return {k: _renamed_values(v, renamed) for k, v in values.items()}
+    if isinstance(values, list):
+        return [_renamed_values(v, renamed) for v in values]
+    if isinstance(values, str):
+        return renamed.get(values, values)
+    return values
+
+
 def _foreign(info: dict, want: str) -> str | None:
     """Why a verified record's check does not belong to hash ``want`` (None if it does)."""
     have = info.get("config_hash")
@@ -333,6 +345,10 @@ class ResultStore:
             missing record is noticed when loading, and :meth:`save` refuses any other.
         wait: Seconds to wait for another process writing the directory (default
             ``ADVICE_LOCK_WAIT``, else 0).
+        renamed: Values renamed since older manifests were written, old -> new (a runner's
+            ``"module:function"`` that moved). A directory whose config differs from this one
+            only by such a value is this config's: it is moved over to this hash (its
+            manifest and checks rewritten, ``migrated_from`` kept) and resumes.
 
     Raises:
         experiments.lock.ResultLockedError: Another process writes the directory.
@@ -342,7 +358,7 @@ class ResultStore:
     """
 
     def __init__(self, root: str | Path, config, experiment: str, tasks=None,
-                 wait: float | None = None):
+                 wait: float | None = None, renamed: Mapping[str, str] | None = None):
         from experiments.resources import check_environment, check_memory
 
         check_environment()
@@ -350,6 +366,7 @@ class ResultStore:
         self.config = config
         self.experiment = experiment
         self.tasks = None if tasks is None else [str(t) for t in tasks]
+        self.renamed = dict(renamed or {})
         self.hash = config_hash(config, experiment)
         check_memory(config, tasks=None if self.tasks is None else len(self.tasks))
         self._lock = acquire_shared(self.root, wait)
@@ -399,17 +416,22 @@ class ResultStore:
                 "output directory (--out)"
             )
         legacy = "hash_covers" not in old and old["config_hash"] == config_hash(self.config)
-        if old["config_hash"] != self.hash and not legacy:
+        moved = _renamed_values(old["config"], self.renamed)
+        moved = (None if legacy or moved == old["config"]
+                 or config_hash(moved, self.experiment) != self.hash else moved)
+        if old["config_hash"] != self.hash and not legacy and moved is None:
             raise ConfigMismatchError(
                 f"{self.root} holds results of another configuration (hash "
                 f"{old.get('config_hash')}, this one {self.hash}); use another output "
                 "directory, or delete that one to start afresh"
             )
         new = dict(old)
-        if legacy:  # written before the hash covered the name: move it and its checks over
+        if legacy or moved is not None:  # an older hash of this config: move it over
             self._migrate(old["config_hash"])
             new.update(config_hash=self.hash, hash_covers=HASH_COVERS,
                        migrated_from=old["config_hash"])
+            if moved is not None:
+                new["config"] = moved
         if self.tasks is not None:
             new["tasks"] = self.tasks
         if new != old:

@@ -77,7 +77,7 @@ from experiments.report import (
     plot_results,
     report_results,
 )
-from experiments.results import RESULTS, load_target, result_spec, run_result
+from experiments.results import MOVED_RUNNERS, RESULTS, load_target, result_spec, run_result
 from experiments.store import atomic_write_text
 from experiments.studies.table_1 import column_tasks
 from experiments.sweep import SweepConfig, collect_records, run_point
@@ -645,7 +645,7 @@ def tune(
     run_tasks(run_trial, study, [], lambda key, frame: None, workers=workers, backend=backend,
               address=address)  # checks backend, address, workers before the directory
     out = Path(out or f"results/tune-{result}")
-    store = ResultStore(out, study, experiment="tune")
+    store = ResultStore(out, study, experiment="tune", renamed=MOVED_RUNNERS)
     from optuna.trial import TrialState
 
     optuna_study = open_study(out, study, sampler_offset=len(

@@ -145,6 +145,61 @@ def test_resume_runs_only_the_missing_point(tiny_sweep, monkeypatch):
     pd.testing.assert_frame_equal(again, frame)
 
 
+def _as_written_by_an_older_version(out, runner):
+    """Make ``out``'s manifest name ``runner`` and re-hash it and its checks accordingly."""
+    import json
+
+    from experiments.config import config_hash
+
+    manifest = json.loads((out / "manifest.json").read_text())
+    old_hash = config_hash(dict(manifest["config"], runner=runner), "sweep")
+    for check in (out / "records").glob("*.csv.check"):
+        info = json.loads(check.read_text())
+        check.write_text(json.dumps(dict(info, config_hash=old_hash), indent=1))
+    manifest.update(config=dict(manifest["config"], runner=runner), config_hash=old_hash)
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=2))
+    return old_hash
+
+
+def test_a_sweep_written_before_the_studies_moved_resumes(tiny_sweep, tmp_path, monkeypatch):
+    import json
+    import shutil
+
+    import experiments.sweep as sweep
+    from experiments.results import MOVED_RUNNERS
+
+    out = tmp_path / "old"
+    shutil.copytree(tiny_sweep[0], out)
+    old_runner = "experiments.grid:reproduce_figure_1a"
+    assert MOVED_RUNNERS[old_runner] == RESULTS["figure-1a"].target
+    old_hash = _as_written_by_an_older_version(out, old_runner)
+    (out / "records" / "0001_gamma_0.5_variants_base_static-pb.csv").unlink()
+    before = {p.name: p.read_bytes() for p in (out / "records").glob("*.csv")}
+    calls = []
+    real = sweep.run_point
+    monkeypatch.setattr(sweep, "run_point", lambda c, *p: calls.append(p) or real(c, *p))
+    again = run_sweep("figure-1a", GRID, base=TINY, out=out, progress=False, report=False)
+    assert calls == [(("gamma", 0.5), ("variants", ("base", "static-pb")))]
+    after = {p.name: p.read_bytes() for p in (out / "records").glob("*.csv")}
+    assert {k: v for k, v in after.items() if k in before} == before  # kept, not recomputed
+    pd.testing.assert_frame_equal(again, tiny_sweep[1])
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["config"]["runner"] == RESULTS["figure-1a"].target
+    assert manifest["migrated_from"] == old_hash
+    assert manifest["config_hash"] != old_hash
+    load_results(out)  # the moved-over directory verifies
+
+
+def test_an_unknown_older_runner_is_still_another_configuration(tiny_sweep, tmp_path):
+    import shutil
+
+    out = tmp_path / "other"
+    shutil.copytree(tiny_sweep[0], out)
+    _as_written_by_an_older_version(out, "my_package.studies:run_mine")
+    with pytest.raises(ConfigMismatchError, match="another configuration"):
+        run_sweep("figure-1a", GRID, base=TINY, out=out, progress=False, report=False)
+
+
 def test_another_grid_in_the_same_directory_is_refused(tiny_sweep):
     out, _ = tiny_sweep
     with pytest.raises(ConfigMismatchError, match="another configuration"):
