@@ -145,14 +145,14 @@ def test_resume_runs_only_the_missing_point(tiny_sweep, monkeypatch):
     pd.testing.assert_frame_equal(again, frame)
 
 
-def _as_written_by_an_older_version(out, runner):
+def as_written_by_an_older_version(out, runner, experiment="sweep"):
     """Make ``out``'s manifest name ``runner`` and re-hash it and its checks accordingly."""
     import json
 
     from experiments.config import config_hash
 
     manifest = json.loads((out / "manifest.json").read_text())
-    old_hash = config_hash(dict(manifest["config"], runner=runner), "sweep")
+    old_hash = config_hash(dict(manifest["config"], runner=runner), experiment)
     for check in (out / "records").glob("*.csv.check"):
         info = json.loads(check.read_text())
         check.write_text(json.dumps(dict(info, config_hash=old_hash), indent=1))
@@ -172,7 +172,7 @@ def test_a_sweep_written_before_the_studies_moved_resumes(tiny_sweep, tmp_path, 
     shutil.copytree(tiny_sweep[0], out)
     old_runner = "experiments.grid:reproduce_figure_1a"
     assert MOVED_RUNNERS[old_runner] == RESULTS["figure-1a"].target
-    old_hash = _as_written_by_an_older_version(out, old_runner)
+    old_hash = as_written_by_an_older_version(out, old_runner)
     (out / "records" / "0001_gamma_0.5_variants_base_static-pb.csv").unlink()
     before = {p.name: p.read_bytes() for p in (out / "records").glob("*.csv")}
     calls = []
@@ -195,7 +195,7 @@ def test_an_unknown_older_runner_is_still_another_configuration(tiny_sweep, tmp_
 
     out = tmp_path / "other"
     shutil.copytree(tiny_sweep[0], out)
-    _as_written_by_an_older_version(out, "my_package.studies:run_mine")
+    as_written_by_an_older_version(out, "my_package.studies:run_mine")
     with pytest.raises(ConfigMismatchError, match="another configuration"):
         run_sweep("figure-1a", GRID, base=TINY, out=out, progress=False, report=False)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from test_sweep import FakeConfig, fake_runner
+from test_sweep import FakeConfig, as_written_by_an_older_version, fake_runner
 
 from experiments import cli
 from experiments.results import RESULTS, ResultSpec
@@ -229,6 +229,26 @@ def test_every_trial_is_the_sweeps_point_as_a_record(tmp_path, fake):
         assert (out / name).read_bytes()[:8] == PNG
     frame = load_results(out)
     assert frame.attrs["experiment"] == "tune" and frame.trial.nunique() == 4
+
+
+def test_a_study_written_before_its_runner_moved_resumes(tmp_path, fake, monkeypatch):
+    import json
+
+    tune_module = sys.modules["experiments.tune"]  # the package's ``tune`` is the function
+    out = tmp_path / "t"
+    tune("fake", trials=2, out=out, **ARGS)
+    before = _finished(out)
+    old = "experiments.old_place:fake_runner"
+    old_hash = as_written_by_an_older_version(out, old, experiment="tune")
+    monkeypatch.setattr(tune_module, "MOVED_RUNNERS",
+                        {old: f"{fake_runner.__module__}:fake_runner"})
+    table = tune("fake", trials=3, out=out, **ARGS)
+    assert list(table.state) == ["COMPLETE"] * 3
+    after = _finished(out)
+    assert {n: after[n] for n in before} == before  # the two trials kept, one more run
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["migrated_from"] == old_hash
+    assert manifest["config"]["runner"] == f"{fake_runner.__module__}:fake_runner"
 
 
 def test_a_killed_study_resumes_with_its_finished_trials_intact(tmp_path, monkeypatch):
