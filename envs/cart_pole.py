@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
-from gymnasium import Env, spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium import spaces
 from numba import njit
 
 from advice.rng import uniform
-from envs.checks import batch_actions, is_int, positive, real
+from envs.checks import count, positive, real
 from envs.kernel import EnvKernel
+from envs.kernel_env import KernelEnv, KernelVectorEnv
 
 __all__ = [
     "CartPoleEnv",
@@ -30,6 +28,8 @@ __all__ = [
     "XI_DOT",
     "make_params",
     "observation_space",
+    "render_track",
+    "start_state",
 ]
 
 PUSH_LEFT, PUSH_RIGHT = 0, 1
@@ -130,15 +130,9 @@ def cart_pole_loop_step(state, action, params, rng):
 
 
 @njit(cache=True)
-def _batch_step(states, actions, restart, params, rewards, terminated):
-    """Step every run, except those in ``restart``, which go back to the start state."""
+def _batch_step(states, actions, params, rewards, terminated):
     for r in range(states.shape[0]):
-        if restart[r]:
-            cart_pole_reset(states[r], params)
-            rewards[r] = 0.0
-            terminated[r] = False
-        else:
-            rewards[r], terminated[r] = cart_pole_step(states[r], actions[r], params)
+        rewards[r], terminated[r] = cart_pole_step(states[r], actions[r], params)
 
 
 def make_params(
@@ -175,15 +169,32 @@ def make_params(
     params[ANGLE_LIMIT] = angle_limit
     params[HALF_WIDTH] = positive("half_width", half_width, "m, half the track's length")
     params[DROP_PENALTY] = real("drop_penalty", drop_penalty)
-    if not is_int(max_steps) or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1; got {max_steps!r}")
+    max_steps = count("max_steps", max_steps)
     start_noise = real("start_noise", start_noise)
     if not 0.0 <= start_noise < angle_limit or start_noise > params[HALF_WIDTH]:
         raise ValueError(
             f"start_noise must be in [0, angle_limit) and <= half_width, so that the start is "
             f"on the track and not terminal; got {start_noise!r}"
         )
-    return params, int(max_steps), start_noise
+    return params, max_steps, start_noise
+
+
+def start_state(state: np.ndarray, params: np.ndarray, start_noise: float, np_random) -> None:
+    """The Python API's start: :func:`cart_pole_reset`, then, if ``start_noise`` > 0, each
+    component plus a uniform draw from [−start_noise, start_noise) of ``np_random``."""
+    cart_pole_reset(state, params)
+    if start_noise > 0.0:
+        state += np_random.uniform(-start_noise, start_noise, size=4)
+
+
+def render_track(state: np.ndarray, half_width: float) -> str:
+    """The ``"ansi"`` rendering: the track with the cart and the pole's lean, and the state."""
+    x, _, xi, _ = state
+    width = 41  # characters of track
+    col = int(round((x + half_width) / (2 * half_width) * (width - 1)))
+    track = ["-"] * width
+    track[col] = "/" if xi > 0.1 else "\\" if xi < -0.1 else "|"
+    return "[" + "".join(track) + f"]  x={x:+.3f} m  xi={xi:+.3f} rad"
 
 
 def observation_space(params: np.ndarray) -> spaces.Box:
@@ -197,7 +208,7 @@ def observation_space(params: np.ndarray) -> spaces.Box:
     return spaces.Box(-high, high, dtype=np.float32)
 
 
-class CartPoleEnv(Env):
+class CartPoleEnv(KernelEnv):
     """The cart-pole of Harutyunyan et al. (2015): balance a pole for 10000 steps.
 
     ## Description
@@ -286,6 +297,7 @@ class CartPoleEnv(Env):
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 50}
+    action_names = "0 (push left) or 1 (push right)"
 
     def __init__(
         self,
@@ -338,42 +350,28 @@ class CartPoleEnv(Env):
         """A copy of the float64 state (x, x_dot, xi, xi_dot)."""
         return self._state.copy()
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        cart_pole_reset(self._state, self._params)
-        if self.start_noise > 0.0:
-            self._state += self.np_random.uniform(-self.start_noise, self.start_noise, size=4)
-        self._elapsed = 0
-        return self._state.astype(np.float32), {}
+    def _obs(self) -> np.ndarray:
+        return self._state.astype(np.float32)
 
-    def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be 0 (push left) or 1 (push right); got {action!r}")
-        reward, terminated = cart_pole_step(self._state, int(action), self._params)
-        self._elapsed += 1
-        truncated = (not terminated) and self._elapsed >= self.max_steps
-        return self._state.astype(np.float32), float(reward), bool(terminated), truncated, {}
+    def _reset_state(self) -> None:
+        start_state(self._state, self._params, self.start_noise, self.np_random)
+
+    def _step_state(self, action: int) -> tuple[float, bool]:
+        return cart_pole_step(self._state, action, self._params)
 
     def render(self):
         if self.render_mode != "ansi":
             return None
-        x, _, xi, _ = self._state
-        width = 41  # characters of track
-        col = int(round((x + self.half_width) / (2 * self.half_width) * (width - 1)))
-        track = ["-"] * width
-        track[col] = "/" if xi > 0.1 else "\\" if xi < -0.1 else "|"
-        return "[" + "".join(track) + f"]  x={x:+.3f} m  xi={xi:+.3f} rad"
+        return render_track(self._state, self.half_width)
 
 
-class CartPoleVectorEnv(VectorEnv):
+class CartPoleVectorEnv(KernelVectorEnv):
     """``num_envs`` independent copies of :class:`CartPoleEnv`, stepped by one compiled loop.
 
     Same arguments as :class:`CartPoleEnv` plus ``num_envs``; the same step kernel. Finished
     sub-environments reset on the next step (Gymnasium's ``NEXT_STEP`` autoreset), to the
     deterministic start, plus noise from ``self.np_random`` if ``start_noise`` > 0.
     """
-
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
@@ -392,22 +390,17 @@ class CartPoleVectorEnv(VectorEnv):
         start_noise: float = 0.0,
         render_mode: str | None = None,
     ):
-        if not is_int(num_envs) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
-        self._params, self.max_steps, self.start_noise = make_params(
+        self._params, max_steps, self.start_noise = make_params(
             gravity, mass_cart, mass_pole, half_length, force, tau, integrator,
             angle_limit, half_width, drop_penalty, max_steps, start_noise,
         )  # fmt: skip
-        self.num_envs = int(num_envs)
         self.integrator = integrator
         self.render_mode = render_mode
-        self.single_observation_space = observation_space(self._params)
-        self.single_action_space = spaces.Discrete(2)
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._states = np.zeros((self.num_envs, 4), dtype=np.float64)
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._done = np.zeros(self.num_envs, dtype=bool)
+        self._setup_runs(num_envs, observation_space(self._params), spaces.Discrete(2),
+                         n_actions=2, state_shape=(4,), max_steps=max_steps)
+
+    def _obs(self) -> np.ndarray:
+        return self._states.astype(np.float32)
 
     def _add_start_noise(self, rows: np.ndarray) -> None:
         n = int(np.count_nonzero(rows))
@@ -416,25 +409,10 @@ class CartPoleVectorEnv(VectorEnv):
                 -self.start_noise, self.start_noise, size=(n, 4)
             )
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        for r in range(self.num_envs):
+    def _restart(self, rows: np.ndarray) -> None:
+        for r in np.flatnonzero(rows):
             cart_pole_reset(self._states[r], self._params)
-        self._add_start_noise(np.ones(self.num_envs, dtype=bool))
-        self._elapsed[:] = 0
-        self._done[:] = False
-        return self._states.astype(np.float32), {}
+        self._add_start_noise(rows)
 
-    def step(self, actions):
-        actions = batch_actions(actions, (self.num_envs,), 2)
-        rewards = np.zeros(self.num_envs, dtype=np.float64)
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        # Runs that ended on the previous step start afresh now (NEXT_STEP autoreset).
-        restart = self._done.copy()
-        _batch_step(self._states, actions, restart, self._params, rewards, terminated)
-        self._add_start_noise(restart)
-        self._elapsed += 1
-        self._elapsed[restart] = 0
-        truncated = ~terminated & (self._elapsed >= self.max_steps)
-        self._done = terminated | truncated
-        return self._states.astype(np.float32), rewards, terminated, truncated, {}
+    def _step_runs(self, actions, rewards, terminated) -> None:
+        _batch_step(self._states, actions, self._params, rewards, terminated)

@@ -1,5 +1,5 @@
-"""The checks the environments share: constructor arguments and a vector env's batch of actions.
-"""
+"""The checks the environments share: constructor arguments (counts, real numbers) and a vector
+env's batch of actions."""
 
 from __future__ import annotations
 
@@ -9,12 +9,19 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["batch_actions", "is_int", "positive", "real"]
+__all__ = ["batch_actions", "count", "is_int", "positive", "real"]
 
 
 def is_int(value: Any) -> bool:
     """Whether ``value`` is an integer (Python's or NumPy's), not a bool."""
     return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def count(name: str, value: Any) -> int:
+    """``value`` as an int ≥ 1; ValueError naming ``name`` unless it is such an integer."""
+    if not is_int(value) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1; got {value!r}")
+    return int(value)
 
 
 def real(name: str, value: Any) -> float:

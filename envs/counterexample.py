@@ -2,16 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-from gymnasium import Env, spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium import spaces
 from numba import njit
 
-from envs.checks import batch_actions
+from envs.checks import count
 from envs.kernel import EnvKernel
+from envs.kernel_env import KernelEnv, KernelVectorEnv
 
 __all__ = [
     "CounterexampleEnv",
@@ -84,12 +81,7 @@ def _batch_step(states, actions, params, rewards, terminated):
         rewards[r], terminated[r] = counterexample_step(states[r], actions[r], params)
 
 
-def _check_max_steps(max_steps: int) -> None:
-    if not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1; got {max_steps!r}")
-
-
-class CounterexampleEnv(Env):
+class CounterexampleEnv(KernelEnv):
     """The 2 × 2 grid on which dynamic PB advice fails (Behboudian et al. 2020).
 
     ## Description
@@ -153,12 +145,12 @@ class CounterexampleEnv(Env):
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
+    action_names = "one of 0, 1, 2, 3 (up, right, down, left)"
 
     def __init__(
         self, max_steps: int = 100, goal_reward: float = 1.0, render_mode: str | None = None
     ):
-        _check_max_steps(max_steps)
-        self.max_steps = int(max_steps)
+        self.max_steps = count("max_steps", max_steps)
         self.goal_reward = float(goal_reward)
         self.render_mode = render_mode
         self.observation_space = spaces.MultiDiscrete([2, 2], dtype=np.int64)
@@ -182,21 +174,11 @@ class CounterexampleEnv(Env):
     def _obs(self) -> np.ndarray:
         return self._state.astype(np.int64)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+    def _reset_state(self) -> None:
         counterexample_reset(self._state, self._params)
-        self._elapsed = 0
-        return self._obs(), {}
 
-    def step(self, action):
-        if not self.action_space.contains(action):
-            raise ValueError(
-                f"action must be one of 0, 1, 2, 3 (up, right, down, left); got {action!r}"
-            )
-        reward, terminated = counterexample_step(self._state, int(action), self._params)
-        self._elapsed += 1
-        truncated = (not terminated) and self._elapsed >= self.max_steps
-        return self._obs(), float(reward), bool(terminated), bool(truncated), {}
+    def _step_state(self, action: int) -> tuple[float, bool]:
+        return counterexample_step(self._state, action, self._params)
 
     def render(self):
         if self.render_mode != "ansi":
@@ -207,14 +189,12 @@ class CounterexampleEnv(Env):
         return f"{cells[0][0]} {cells[0][1]}\n  =\n{cells[1][0]} {cells[1][1]}"
 
 
-class CounterexampleVectorEnv(VectorEnv):
+class CounterexampleVectorEnv(KernelVectorEnv):
     """``num_envs`` independent copies of :class:`CounterexampleEnv`, one compiled loop.
 
     Same arguments as :class:`CounterexampleEnv` plus ``num_envs``. Finished sub-environments
     reset on the next step (Gymnasium's ``NEXT_STEP`` autoreset).
     """
-
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
@@ -223,46 +203,22 @@ class CounterexampleVectorEnv(VectorEnv):
         goal_reward: float = 1.0,
         render_mode: str | None = None,
     ):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
-        _check_max_steps(max_steps)
-        self.num_envs = int(num_envs)
-        self.max_steps = int(max_steps)
         self.render_mode = render_mode
-        self.single_observation_space = spaces.MultiDiscrete([2, 2], dtype=np.int64)
-        self.single_action_space = spaces.Discrete(4)
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._setup_runs(
+            num_envs, spaces.MultiDiscrete([2, 2], dtype=np.int64), spaces.Discrete(4),
+            n_actions=4, state_shape=(2,), max_steps=count("max_steps", max_steps),
+        )
         self._params = np.array([float(goal_reward)], dtype=np.float64)
-        self._states = np.zeros((self.num_envs, 2), dtype=np.float64)
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._done = np.zeros(self.num_envs, dtype=bool)
 
-    def _restart(self, which) -> None:
-        for r in np.flatnonzero(which):
+    def _obs(self) -> np.ndarray:
+        return self._states.astype(np.int64)
+
+    def _restart(self, rows: np.ndarray) -> None:
+        for r in np.flatnonzero(rows):
             counterexample_reset(self._states[r], self._params)
-        self._elapsed[which] = 0
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        self._restart(np.ones(self.num_envs, dtype=bool))
-        self._done[:] = False
-        return self._states.astype(np.int64), {}
-
-    def step(self, actions):
-        actions = batch_actions(actions, (self.num_envs,), 4)
-        rewards = np.zeros(self.num_envs, dtype=np.float64)
-        terminated = np.zeros(self.num_envs, dtype=bool)
+    def _step_runs(self, actions, rewards, terminated) -> None:
         _batch_step(self._states, actions, self._params, rewards, terminated)
-        self._elapsed += 1
-        # Runs that ended on the previous step start afresh now (NEXT_STEP autoreset).
-        restart = self._done
-        self._restart(restart)
-        rewards[restart] = 0.0
-        terminated[restart] = False
-        truncated = ~terminated & (self._elapsed >= self.max_steps)
-        self._done = terminated | truncated
-        return self._states.astype(np.int64), rewards, terminated, truncated, {}
 
 
 def counterexample_mdp(gamma: float = 0.3, goal_reward: float = 1.0):

@@ -1,9 +1,10 @@
 """What the multi-agent environments share: PettingZoo's agent names, per-agent lookups, the
-check of a parallel action dict, ``max_cycles``, and the AEC form with its dead-step check."""
+check of a parallel action dict, the ParallelEnvs' agents and spaces (:class:`AgentsEnv`),
+``max_cycles``, and the AEC form with its dead-step check."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -12,9 +13,10 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 from pettingzoo.utils.wrappers import BaseWrapper
 
-from envs.checks import is_int
+from envs.checks import count
 
 __all__ = [
+    "AgentsEnv",
     "DeadStepCheck",
     "action_array",
     "agent_names",
@@ -27,9 +29,7 @@ __all__ = [
 
 def check_n_agents(n_agents: Any) -> int:
     """Return ``n_agents`` as an int, or raise ValueError naming it."""
-    if not is_int(n_agents) or n_agents < 1:
-        raise ValueError(f"n_agents must be an integer >= 1; got {n_agents!r}")
-    return int(n_agents)
+    return count("n_agents", n_agents)
 
 
 def agent_names(n_agents: int) -> list[str]:
@@ -82,6 +82,50 @@ def action_array(
     if missing:
         raise ValueError(f"actions are missing for the live agents {missing}")
     return out
+
+
+class AgentsEnv(ParallelEnv):
+    """A ParallelEnv's agents and their spaces, looked up by name, and its step's action check.
+
+    A subclass calls :meth:`_setup_agents` in its constructor and :meth:`_actions` at the start
+    of its ``step``.
+    """
+
+    def _setup_agents(
+        self,
+        n_agents: int,
+        observation_space: Callable[[], spaces.Space],
+        action_space: Callable[[], spaces.Space],
+        render_mode: str | None,
+    ) -> None:
+        """Check ``render_mode`` (None or ``"ansi"``); name the ``n_agents`` agents (none live
+        yet) and give each its own spaces, made by ``observation_space()`` and
+        ``action_space()``."""
+        if render_mode not in (None, "ansi"):
+            raise ValueError(f"render_mode must be None or 'ansi'; got {render_mode!r}")
+        self.render_mode = render_mode
+        self.possible_agents = agent_names(n_agents)
+        self.agents: list[str] = []
+        self._observation_spaces = {agent: observation_space() for agent in self.possible_agents}
+        self._action_spaces = {agent: action_space() for agent in self.possible_agents}
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        """The agent's observation space (the same object on every call)."""
+        return lookup_agent(self._observation_spaces, agent, self.possible_agents)
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """The agent's action space (the same object on every call)."""
+        return lookup_agent(self._action_spaces, agent, self.possible_agents)
+
+    def _actions(self, actions: Any) -> np.ndarray:
+        """The step's action dict checked (:func:`action_array`), RuntimeError if no agent is
+        live (the episode is over or never started)."""
+        if not self.agents:
+            raise RuntimeError("the episode is over (or never started): call reset() first")
+        return action_array(actions, self.agents, self.possible_agents, self._action_spaces)
+
+    def close(self) -> None:
+        """Nothing to release."""
 
 
 def max_cycles_alias(max_cycles: int | None, kwargs: dict[str, Any]) -> dict[str, Any]:

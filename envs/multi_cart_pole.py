@@ -8,27 +8,25 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
-from pettingzoo import ParallelEnv
 
 from envs.cart_pole import (
     FORCE,
     PUSH_LEFT,
     PUSH_RIGHT,
-    cart_pole_reset,
+    CartPoleVectorEnv,
     cart_pole_step,
     make_params,
     observation_space,
+    render_track,
+    start_state,
 )
-from envs.checks import batch_actions, is_int
 from envs.multi_agent import (
+    AgentsEnv,
     DeadStepCheck,
-    action_array,
     agent_names,
     check_n_agents,
-    lookup_agent,
     max_cycles_alias,
     to_aec,
 )
@@ -78,18 +76,12 @@ def multi_cart_pole_step(state, actions, params):
 
 
 @njit(cache=True)
-def _batch_step(states, actions, restart, params, rewards, terminated):
-    """Step every run, except those in ``restart``, which go back to the start state."""
+def _batch_step(states, actions, params, rewards, terminated):
     for r in range(states.shape[0]):
-        if restart[r]:
-            cart_pole_reset(states[r], params)
-            rewards[r] = 0.0
-            terminated[r] = False
-        else:
-            rewards[r], terminated[r] = multi_cart_pole_step(states[r], actions[r], params)
+        rewards[r], terminated[r] = multi_cart_pole_step(states[r], actions[r], params)
 
 
-class MultiCartPoleEnv(ParallelEnv):
+class MultiCartPoleEnv(AgentsEnv):
     """Several agents pushing one cart of Harutyunyan et al. (2015)'s cart-pole.
 
     | | |
@@ -185,30 +177,15 @@ class MultiCartPoleEnv(ParallelEnv):
             gravity, mass_cart, mass_pole, half_length, force, tau, integrator,
             angle_limit, half_width, drop_penalty, max_steps, start_noise,
         )  # fmt: skip
-        if render_mode not in (None, "ansi"):
-            raise ValueError(f"render_mode must be None or 'ansi'; got {render_mode!r}")
+        self._setup_agents(self.n_agents, lambda: observation_space(self._params),
+                           lambda: spaces.Discrete(2), render_mode)
         self.force = float(self._params[FORCE])
         self.half_width = float(half_width)
         self.integrator = integrator
-        self.render_mode = render_mode
-        self.possible_agents = agent_names(self.n_agents)
-        self.agents: list[str] = []
-        self._observation_spaces = {
-            agent: observation_space(self._params) for agent in self.possible_agents
-        }
-        self._action_spaces = {agent: spaces.Discrete(2) for agent in self.possible_agents}
         self.state_space = observation_space(self._params)
         self.np_random: np.random.Generator | None = None
         self._state = np.zeros(4, dtype=np.float64)
         self._elapsed = 0
-
-    def observation_space(self, agent: str) -> spaces.Box:
-        """The agent's observation space (the same object on every call)."""
-        return lookup_agent(self._observation_spaces, agent, self.possible_agents)
-
-    def action_space(self, agent: str) -> spaces.Discrete:
-        """The agent's action space (the same object on every call)."""
-        return lookup_agent(self._action_spaces, agent, self.possible_agents)
 
     def state(self) -> np.ndarray:
         """The cart-pole state (x, x_dot, xi, xi_dot), float32."""
@@ -218,18 +195,14 @@ class MultiCartPoleEnv(ParallelEnv):
         """Start a new episode; ``seed`` seeds ``self.np_random`` (the start noise)."""
         if seed is not None or self.np_random is None:
             self.np_random, _ = seeding.np_random(seed)
-        cart_pole_reset(self._state, self._params)
-        if self.start_noise > 0.0:
-            self._state += self.np_random.uniform(-self.start_noise, self.start_noise, size=4)
+        start_state(self._state, self._params, self.start_noise, self.np_random)
         self._elapsed = 0
         self.agents = self.possible_agents[:]
         return {a: self.state() for a in self.agents}, {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, int]):
         """Push the cart with every agent's force; returns dicts keyed by the live agents."""
-        if not self.agents:
-            raise RuntimeError("the episode is over (or never started): call reset() first")
-        acts = action_array(actions, self.agents, self.possible_agents, self._action_spaces)
+        acts = self._actions(actions)
         reward, terminated = multi_cart_pole_step(self._state, acts, self._params)
         self._elapsed += 1
         terminated = bool(terminated)
@@ -249,15 +222,7 @@ class MultiCartPoleEnv(ParallelEnv):
         """With ``render_mode="ansi"``: the track, the pole's lean and the state."""
         if self.render_mode != "ansi":
             return None
-        x, _, xi, _ = self._state
-        width = 41  # characters of track
-        col = int(round((x + self.half_width) / (2 * self.half_width) * (width - 1)))
-        track = ["-"] * width
-        track[col] = "/" if xi > 0.1 else "\\" if xi < -0.1 else "|"
-        return "[" + "".join(track) + f"]  x={x:+.3f} m  xi={xi:+.3f} rad"
-
-    def close(self) -> None:
-        """Nothing to release."""
+        return render_track(self._state, self.half_width)
 
 
 def parallel_env(max_cycles: int | None = None, **kwargs: Any) -> MultiCartPoleEnv:
@@ -271,7 +236,7 @@ def env(**kwargs: Any) -> DeadStepCheck:
     return to_aec(parallel_env(**kwargs))
 
 
-class MultiCartPoleVectorEnv(VectorEnv):
+class MultiCartPoleVectorEnv(CartPoleVectorEnv):
     """``num_envs`` independent runs of :class:`MultiCartPoleEnv`, stepped by one compiled loop.
 
     Same arguments as :class:`MultiCartPoleEnv` plus ``num_envs``, and the same kernel
@@ -289,8 +254,6 @@ class MultiCartPoleVectorEnv(VectorEnv):
     ``single_observation_space`` and ``single_action_space`` are one run's (all its agents);
     ``agent_observation_space`` and ``agent_action_space`` one agent's.
     """
-
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(
         self,
@@ -310,26 +273,21 @@ class MultiCartPoleVectorEnv(VectorEnv):
         start_noise: float = 0.0,
         render_mode: str | None = None,
     ):
-        if not is_int(num_envs) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
         self.n_agents = check_n_agents(n_agents)
-        self._params, self.max_steps, self.start_noise = make_params(
+        self._params, max_steps, self.start_noise = make_params(
             gravity, mass_cart, mass_pole, half_length, force, tau, integrator,
             angle_limit, half_width, drop_penalty, max_steps, start_noise,
         )  # fmt: skip
-        self.num_envs = int(num_envs)
         self.integrator = integrator
         self.render_mode = render_mode
         self.possible_agents = agent_names(self.n_agents)
         self.agent_observation_space = observation_space(self._params)
         self.agent_action_space = spaces.Discrete(2)
-        self.single_observation_space = batch_space(self.agent_observation_space, self.n_agents)
-        self.single_action_space = batch_space(self.agent_action_space, self.n_agents)
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._states = np.zeros((self.num_envs, 4), dtype=np.float64)
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._done = np.zeros(self.num_envs, dtype=bool)
+        self._setup_runs(
+            num_envs, batch_space(self.agent_observation_space, self.n_agents),
+            batch_space(self.agent_action_space, self.n_agents), n_actions=2, state_shape=(4,),
+            max_steps=max_steps,
+        )
         self._started = False
 
     def state(self) -> np.ndarray:
@@ -340,42 +298,23 @@ class MultiCartPoleVectorEnv(VectorEnv):
         obs = self._states.astype(np.float32)[:, None, :]
         return np.repeat(obs, self.n_agents, axis=1)
 
-    def _add_start_noise(self, rows: np.ndarray) -> None:
-        n = int(np.count_nonzero(rows))
-        if self.start_noise > 0.0 and n:
-            self._states[rows] += self.np_random.uniform(
-                -self.start_noise, self.start_noise, size=(n, 4)
-            )
+    def _step_runs(self, actions, rewards, terminated) -> None:
+        _batch_step(self._states, actions, self._params, rewards, terminated)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        for r in range(self.num_envs):
-            cart_pole_reset(self._states[r], self._params)
-        self._add_start_noise(np.ones(self.num_envs, dtype=bool))
-        self._elapsed[:] = 0
-        self._done[:] = False
+        out = super().reset(seed=seed, options=options)
         self._started = True
-        return self._obs(), {}
+        return out
 
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        actions = batch_actions(actions, (self.num_envs, self.n_agents), 2)
-        rewards = np.zeros(self.num_envs, dtype=np.float64)
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        # Runs that ended on the previous step start afresh now (NEXT_STEP autoreset).
-        restart = self._done.copy()
-        _batch_step(self._states, actions, restart, self._params, rewards, terminated)
-        self._add_start_noise(restart)
-        self._elapsed += 1
-        self._elapsed[restart] = 0
-        truncated = ~terminated & (self._elapsed >= self.max_steps)
-        self._done = terminated | truncated
+        obs, rewards, terminated, truncated, info = super().step(actions)
         shape = (self.num_envs, self.n_agents)
         return (
-            self._obs(),
+            obs,
             np.broadcast_to(rewards[:, None], shape).copy(),
             np.broadcast_to(terminated[:, None], shape).copy(),
             np.broadcast_to(truncated[:, None], shape).copy(),
-            {},
+            info,
         )

@@ -8,16 +8,14 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from numba import njit
-from pettingzoo import ParallelEnv
 
-from envs.checks import batch_actions, is_int
+from envs.checks import batch_actions, count, is_int
 from envs.grid_world import DOWN, LEFT, RIGHT, UP, grid_step
 from envs.multi_agent import (
+    AgentsEnv,
     DeadStepCheck,
-    action_array,
     agent_names,
     check_n_agents,
-    lookup_agent,
     max_cycles_alias,
     to_aec,
 )
@@ -135,8 +133,7 @@ def _make_params(
             f"n_agents must be < size * size = {size * size} (one start cell each, not the "
             f"goal); got n_agents={n_agents}, size={size}"
         )
-    if not is_int(max_steps) or max_steps < 1:
-        raise ValueError(f"max_steps must be an integer >= 1; got {max_steps!r}")
+    max_steps = count("max_steps", max_steps)
     if isinstance(goal_reward, bool) or not isinstance(goal_reward, (int, float, np.number)):
         raise ValueError(f"goal_reward must be a real number; got {goal_reward!r}")
     if not np.isfinite(goal_reward):
@@ -147,7 +144,7 @@ def _make_params(
     return n_agents, int(size), int(max_steps), params
 
 
-class MultiGridEnv(ParallelEnv):
+class MultiGridEnv(AgentsEnv):
     """Several agents in the grid world of Harutyunyan et al. (2015), each heading for the goal.
 
     | | |
@@ -250,19 +247,13 @@ class MultiGridEnv(ParallelEnv):
         self.n_agents, self.size, self.max_steps, self._params = _make_params(
             n_agents, size, max_steps, goal_reward, team_reward
         )
-        if render_mode not in (None, "ansi"):
-            raise ValueError(f"render_mode must be None or 'ansi'; got {render_mode!r}")
+        self._setup_agents(
+            self.n_agents, lambda: spaces.MultiDiscrete([self.size, self.size], dtype=np.int64),
+            lambda: spaces.Discrete(4), render_mode,
+        )
         self.goal_reward = float(goal_reward)
         self.team_reward = bool(team_reward)
-        self.render_mode = render_mode
-        self.possible_agents = agent_names(self.n_agents)
-        self.agents: list[str] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
-        self._observation_spaces = {
-            agent: spaces.MultiDiscrete([self.size, self.size], dtype=np.int64)
-            for agent in self.possible_agents
-        }
-        self._action_spaces = {agent: spaces.Discrete(4) for agent in self.possible_agents}
         self.state_space = spaces.MultiDiscrete(
             np.full((self.n_agents, 2), self.size), dtype=np.int64
         )
@@ -270,14 +261,6 @@ class MultiGridEnv(ParallelEnv):
         self._active = np.zeros(self.n_agents, dtype=bool)
         self._live = np.zeros(self.n_agents, dtype=bool)
         self._elapsed = 0
-
-    def observation_space(self, agent: str) -> spaces.MultiDiscrete:
-        """The agent's observation space (the same object on every call)."""
-        return lookup_agent(self._observation_spaces, agent, self.possible_agents)
-
-    def action_space(self, agent: str) -> spaces.Discrete:
-        """The agent's action space (the same object on every call)."""
-        return lookup_agent(self._action_spaces, agent, self.possible_agents)
 
     def _obs(self, agent: str) -> np.ndarray:
         return self._positions[self._index[agent]].astype(np.int64)
@@ -296,9 +279,7 @@ class MultiGridEnv(ParallelEnv):
 
     def step(self, actions: dict[str, int]):
         """Move every live agent; returns dicts keyed by the agents live before the step."""
-        if not self.agents:
-            raise RuntimeError("the episode is over (or never started): call reset() first")
-        acts = action_array(actions, self.agents, self.possible_agents, self._action_spaces)
+        acts = self._actions(actions)
         before = self.agents
         live_before = self._live.copy()
         rewards = np.zeros(self.n_agents, dtype=np.float64)
@@ -326,9 +307,6 @@ class MultiGridEnv(ParallelEnv):
             x, y = self._positions[i].astype(np.int64)
             rows[y][x] = str(i % 10)
         return "\n".join("".join(row) for row in rows)
-
-    def close(self) -> None:
-        """Nothing to release."""
 
 
 def parallel_env(max_cycles: int | None = None, **kwargs: Any) -> MultiGridEnv:
@@ -374,12 +352,11 @@ class MultiGridVectorEnv(VectorEnv):
         team_reward: bool = False,
         render_mode: str | None = None,
     ):
-        if not is_int(num_envs) or num_envs < 1:
-            raise ValueError(f"num_envs must be an integer >= 1; got {num_envs!r}")
+        num_envs = count("num_envs", num_envs)
         self.n_agents, self.size, self.max_steps, self._params = _make_params(
             n_agents, size, max_steps, goal_reward, team_reward
         )
-        self.num_envs = int(num_envs)
+        self.num_envs = num_envs
         self.team_reward = bool(team_reward)
         self.render_mode = render_mode
         self.possible_agents = agent_names(self.n_agents)
