@@ -47,7 +47,7 @@ from experiments.benchmarks.reference import (
     PlainCartPoleSarsa,
     PlainSarsa,
 )
-from experiments.studies.table_1 import CartPoleConfig, cart_pole_advisors, cart_pole_features
+from experiments.studies.table_1 import CartPoleConfig, cart_pole_agent
 
 __all__ = [
     "CART_POLE_TARGET_SPEEDUP",
@@ -172,6 +172,16 @@ def time_library(
     }
 
 
+def _time_plain(agent, min_steps: int) -> dict:
+    """Time ``agent.run(min_steps=min_steps)`` of a plain Python learner of
+    :mod:`experiments.benchmarks.reference`: ``steps``, ``seconds``, ``rate``, ``lengths``."""
+    start = time.perf_counter()
+    lengths = agent.run(min_steps=min_steps)
+    seconds = time.perf_counter() - start
+    steps = int(lengths.sum())
+    return {"steps": steps, "seconds": seconds, "rate": steps / seconds, "lengths": lengths}
+
+
 def time_baseline(
     variant: str, runs: int = 50, min_steps: int = 200_000, size: int = 20, seed: int = 0
 ) -> dict:
@@ -187,12 +197,7 @@ def time_baseline(
     Returns:
         ``steps``, ``seconds``, ``rate`` and ``lengths`` ((runs, episodes played)).
     """
-    agent = PlainSarsa(variant, runs=runs, size=size, seed=seed)
-    start = time.perf_counter()
-    lengths = agent.run(min_steps=min_steps)
-    seconds = time.perf_counter() - start
-    steps = int(lengths.sum())
-    return {"steps": steps, "seconds": seconds, "rate": steps / seconds, "lengths": lengths}
+    return _time_plain(PlainSarsa(variant, runs=runs, size=size, seed=seed), min_steps)
 
 
 def time_figure(
@@ -390,21 +395,8 @@ def cart_pole_library_agent(
     config: CartPoleConfig, variant: str, gamma: float, runs: int, threads: int | None
 ) -> SarsaAgent:
     """The library's agent of :func:`experiments.studies.table_1.run_cart_pole_task`, ``runs``
-    runs."""
-    return SarsaAgent(
-        n_actions=int(config.env().action_space.n),
-        features=cart_pole_features(config),
-        advisors=cart_pole_advisors(variant, config),
-        runs=runs,
-        gamma=gamma,
-        epsilon=config.epsilon,
-        alpha=StepSize(config.alpha, config.tau),
-        divide_by_active=config.divide_by_tilings,
-        lam=config.lam,
-        traces=config.traces,
-        threads=threads,
-        seed=np.random.SeedSequence(config.seed).spawn(runs),
-    )
+    runs (:func:`experiments.studies.table_1.cart_pole_agent`)."""
+    return cart_pole_agent(config, variant, gamma, runs, threads)
 
 
 def _cart_pole_warm_up(config: CartPoleConfig, variant: str, gamma: float) -> None:
@@ -490,12 +482,7 @@ def time_cart_pole_baseline(
     """
     config = config or CartPoleConfig()
     gamma = best_gammas(config)[variant] if gamma is None else float(gamma)
-    agent = PlainCartPoleSarsa(variant, gamma, runs=runs, config=config)
-    start = time.perf_counter()
-    lengths = agent.run(min_steps=min_steps)
-    seconds = time.perf_counter() - start
-    steps = int(lengths.sum())
-    return {"steps": steps, "seconds": seconds, "rate": steps / seconds, "lengths": lengths}
+    return _time_plain(PlainCartPoleSarsa(variant, gamma, runs=runs, config=config), min_steps)
 
 
 def run_cart_pole_benchmark(

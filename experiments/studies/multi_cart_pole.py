@@ -18,7 +18,6 @@ from advice.validation import check_choice, check_gammas, check_int, check_names
 from envs.multi_cart_pole import MultiCartPoleVectorEnv
 from experiments.config import check_bounds
 from experiments.labels import method_labels
-from experiments.parallel import run_tasks
 from experiments.store import ResultStore
 from experiments.studies.multi_agent import (
     ADVISED,
@@ -33,6 +32,7 @@ from experiments.studies.table_1 import (
     CartPoleConfig,
     cart_pole_advisors,
     cart_pole_features,
+    run_missing,
     task_name,
 )
 
@@ -192,11 +192,7 @@ def run_multi_cart_pole(
     config = config or MultiCartPoleConfig()
     store = _store(config, out)
     tasks = _tasks(config)
-    missing = [t for t in tasks if not store.has(task_name(*t))]
-    run_tasks(
-        run_multi_cart_pole_task, config, missing,
-        lambda key, f: store.save(task_name(*key), f), workers=workers, progress=progress,
-    )
+    run_missing(store, config, tasks, workers, progress, runner=run_multi_cart_pole_task)
     return store.load_all([task_name(*t) for t in tasks])
 
 

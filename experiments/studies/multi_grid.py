@@ -202,14 +202,10 @@ def reproduce_multi_grid(
     ``team.png``, ``agents.png`` and ``summary.md``.
 
     Args:
-        config: The study (default :class:`MultiGridConfig`).
-        out: Output directory.
-        progress: Progress bar over tasks (default: only on a terminal).
-        workers: Variants run in parallel processes (None: all cores).
+        config, out, progress, workers: As :func:`run_multi_grid`.
 
     Returns:
-        The tidy per-agent frame of all variants (columns variant, run, episode, agent, steps,
-        return, shaping, truncated, team_steps).
+        The frame of :func:`run_multi_grid`.
     """
     config = config or MultiGridConfig()
     frame = run_multi_grid(config, out, progress, workers)

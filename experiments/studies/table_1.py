@@ -41,6 +41,7 @@ __all__ = [
     "CartPoleConfig",
     "PAPER_TABLE_1",
     "cart_pole_advisors",
+    "cart_pole_agent",
     "cart_pole_features",
     "column_tasks",
     "labels",
@@ -240,40 +241,51 @@ def task_name(variant: str, gamma: float) -> str:
     return f"{variant}@{gamma:g}"
 
 
-def run_cart_pole_task(config: CartPoleConfig, variant: str, gamma: float) -> pd.DataFrame:
-    """Run one variant at one γ for all runs; the tidy per-run, per-episode frame."""
-    env = config.env()
-    agent = SarsaAgent(
-        n_actions=int(env.action_space.n),
+def cart_pole_agent(
+    config: CartPoleConfig, variant: str, gamma: float, runs: int | None = None,
+    threads: int | None = None,
+) -> SarsaAgent:
+    """The agent of one variant at one γ: ``runs`` runs (default ``config.runs``) seeded from
+    ``config.seed``, on ``threads`` threads (default: all cores, or ``ADVICE_THREADS``)."""
+    runs = config.runs if runs is None else runs
+    return SarsaAgent(
+        n_actions=int(config.env().action_space.n),
         features=cart_pole_features(config),
         advisors=cart_pole_advisors(variant, config),
-        runs=config.runs,
+        runs=runs,
         gamma=gamma,
         epsilon=config.epsilon,
         alpha=StepSize(config.alpha, config.tau),
         divide_by_active=config.divide_by_tilings,
         lam=config.lam,
         traces=config.traces,
-        seed=np.random.SeedSequence(config.seed).spawn(config.runs),
+        threads=threads,
+        seed=np.random.SeedSequence(config.seed).spawn(runs),
     )
-    log = agent.run(env, config.episodes, progress=False)
+
+
+def run_cart_pole_task(config: CartPoleConfig, variant: str, gamma: float) -> pd.DataFrame:
+    """Run one variant at one γ for all runs; the tidy per-run, per-episode frame."""
+    log = cart_pole_agent(config, variant, gamma).run(config.env(), config.episodes,
+                                                      progress=False)
     return log.to_frame(variant=variant, gamma=gamma)
 
 
 def run_missing(
     store: ResultStore, config, tasks, workers=None, progress=None, backend="local",
-    address=None,
+    address=None, runner=run_cart_pole_task,
 ) -> None:
     """Run the (variant, γ) ``tasks`` whose records ``store`` lacks, saving each as it ends
-    (:func:`experiments.parallel.run_tasks`: any backend)."""
+    (:func:`experiments.parallel.run_tasks`: any backend), each by ``runner(config, variant,
+    γ)`` (a module-level function; default :func:`run_cart_pole_task`)."""
     missing = [(v, g) for v, g in tasks if not store.has(task_name(v, g))]
 
     def save(key, frame):
         store.save(task_name(*key), frame)
 
     run_tasks(
-        run_cart_pole_task, config, missing, save, workers=workers, progress=progress,
-        backend=backend, address=address,
+        runner, config, missing, save, workers=workers, progress=progress, backend=backend,
+        address=address,
     )
 
 
