@@ -94,6 +94,20 @@ def _check_seed(seed: object) -> int:
     return int(seed)
 
 
+def _check_bootstrap(confidence: object, reps: object, seed: object) -> tuple[float, int, int]:
+    """The bootstrap's ``confidence`` (in (0, 1)), ``reps`` (>= 100) and ``seed`` (>= 0),
+    checked."""
+    return check_fraction("confidence", confidence), _check_reps(reps), _check_seed(seed)
+
+
+def _two_variants(scores: pd.DataFrame, who_needs: str) -> list:
+    """The variants of ``scores``; ValueError ("<who_needs> two variants") if fewer than two."""
+    variants = variants_of(scores)
+    if len(variants) < 2:
+        raise ValueError(f"{who_needs} two variants; got {variants}")
+    return variants
+
+
 def _check_scores(scores: pd.DataFrame) -> list[str]:
     """The strata columns of a run-score frame (every column but variant, run and score)."""
     if not isinstance(scores, pd.DataFrame):
@@ -245,8 +259,7 @@ def interval_estimates(
         else [statistics]
     if bad or not statistics:
         raise ValueError(f"statistics must be some of {list(STATISTICS)}; got {statistics!r}")
-    confidence = check_fraction("confidence", confidence)
-    reps, seed = _check_reps(reps), _check_seed(seed)
+    confidence, reps, seed = _check_bootstrap(confidence, reps, seed)
     rows = {}
     for variant in variants_of(scores):
         samples = _samples(scores, strata, variant)
@@ -295,11 +308,8 @@ def probability_of_improvement(
     """
     strata = _check_scores(scores)
     better = _check_better(better)
-    confidence = check_fraction("confidence", confidence)
-    reps, seed = _check_reps(reps), _check_seed(seed)
-    variants = variants_of(scores)
-    if len(variants) < 2:
-        raise ValueError(f"probability of improvement needs two variants; got {variants}")
+    confidence, reps, seed = _check_bootstrap(confidence, reps, seed)
+    variants = _two_variants(scores, "probability of improvement needs")
     sign = 1.0 if better == "higher" else -1.0
     if strata:
         keys = {v: set(map(tuple, scores.loc[scores.variant == v, strata].to_numpy()))
@@ -354,8 +364,7 @@ def performance_profiles(
     """
     strata = _check_scores(scores)
     better = _check_better(better)
-    confidence = check_fraction("confidence", confidence)
-    reps, seed = _check_reps(reps), _check_seed(seed)
+    confidence, reps, seed = _check_bootstrap(confidence, reps, seed)
     if taus is None:
         if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
             raise ValueError(f"points must be an integer >= 2; got {points!r}")
@@ -420,11 +429,8 @@ def effect_sizes(
             two variants.
     """
     strata = _check_scores(scores)
-    confidence = check_fraction("confidence", confidence)
-    reps, seed = _check_reps(reps), _check_seed(seed)
-    variants = variants_of(scores)
-    if len(variants) < 2:
-        raise ValueError(f"effect sizes need two variants; got {variants}")
+    confidence, reps, seed = _check_bootstrap(confidence, reps, seed)
+    variants = _two_variants(scores, "effect sizes need")
     keys = [*strata, "run"]
     indexed = {v: scores[scores.variant == v].set_index(keys)["score"].sort_index()
                for v in variants}

@@ -425,35 +425,31 @@ def main(argv=None) -> int:
         return 2
 
 
-def _positive_int(name: str):
-    """An argparse ``type``: an integer >= 1."""
+def _checked(name: str, kind: type, ok, wanted: str):
+    """An argparse ``type``: a ``kind`` value (:func:`parse_value`), refused unless
+    ``ok(value)`` with "<name> must be <wanted>"."""
 
-    def parse(text: str) -> int:
+    def parse(text: str):
         try:
-            value = parse_value(name, int, text)
+            value = parse_value(name, kind, text)
         except ValueError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
-        if value < 1:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer >= 1; got {value}")
+        if not ok(value):
+            shown = f"{value:g}" if isinstance(value, float) else value
+            raise argparse.ArgumentTypeError(f"{name} must be {wanted}; got {shown}")
         return value
 
     return parse
+
+
+def _positive_int(name: str):
+    """An argparse ``type``: an integer >= 1."""
+    return _checked(name, int, lambda value: value >= 1, "an integer >= 1")
 
 
 def _fraction(name: str):
     """An argparse ``type``: a number strictly between 0 and 1."""
-
-    def parse(text: str) -> float:
-        try:
-            value = parse_value(name, float, text)
-        except ValueError as exc:
-            raise argparse.ArgumentTypeError(str(exc)) from None
-        if not 0.0 < value < 1.0:
-            raise argparse.ArgumentTypeError(f"{name} must be strictly between 0 and 1; got "
-                                             f"{value:g}")
-        return value
-
-    return parse
+    return _checked(name, float, lambda value: 0.0 < value < 1.0, "strictly between 0 and 1")
 
 
 def _one_line(exc: BaseException) -> str:

@@ -197,6 +197,14 @@ def _panel_items(df: pd.DataFrame):
     return [(str(k), part) for k, part in df.groupby("panel", sort=False)]
 
 
+def _finish(fig: Figure, title: str | None, path, dpi: int) -> Figure:
+    """``fig`` with its ``title`` (if any), saved to ``path`` (:func:`save_figure`)."""
+    if title is not None:
+        fig.suptitle(title, fontsize="medium")
+    save_figure(fig, path, dpi)
+    return fig
+
+
 def _panel_axes(n: int, width: float = 4.6, height: float = 3.6):
     cols = min(n, 3)
     rows = -(-n // cols)
@@ -273,10 +281,7 @@ def plot_profiles(
         if panel is not None:
             ax.set_title(panel, fontsize="medium")
         ax.legend(loc="best", frameon=False, fontsize="small")
-    if title is not None:
-        fig.suptitle(title, fontsize="medium")
-    save_figure(fig, path, dpi)
-    return fig
+    return _finish(fig, title, path, dpi)
 
 
 def plot_improvement(
@@ -320,10 +325,7 @@ def plot_improvement(
             ax.set_title(panel, fontsize="medium")
     if image is not None:
         fig.colorbar(image, ax=axes, label="P(X better than Y)", shrink=0.8)
-    if title is not None:
-        fig.suptitle(title, fontsize="medium")
-    save_figure(fig, path, dpi)
-    return fig
+    return _finish(fig, title, path, dpi)
 
 
 def plot_distribution(
@@ -367,10 +369,7 @@ def plot_distribution(
         ax.grid(True, axis="y", alpha=0.3)
         if panel is not None:
             ax.set_title(panel, fontsize="medium")
-    if title is not None:
-        fig.suptitle(title, fontsize="medium")
-    save_figure(fig, path, dpi)
-    return fig
+    return _finish(fig, title, path, dpi)
 
 
 # ----------------------------------------------------------------------------- tuning
