@@ -53,8 +53,10 @@ from advice.kernels import (
     NONFINITE_Q,
     NOT_COVERED,
     advisor_view,
-    decay,
+    covered,
+    decay_alpha,
     keep_alive,
+    mark_uncovered,
     step_context,
 )
 from advice.protocol import Transition
@@ -310,8 +312,7 @@ def run_episodes(
             if status[r] != 0:
                 break
             env_reset(s, env_params, rng_r)
-            feat_index(s, feat_params, idx)
-            if not feat_covers(idx, n_features):
+            if not covered(feat_index, feat_covers, s, feat_params, idx, n_features):
                 status[r] = NOT_COVERED
                 break
             a = first_action(
@@ -325,8 +326,7 @@ def run_episodes(
                     s2[j] = s[j]
                 reward, terminal = env_step(s2, a, env_params, rng_r)
                 steps += 1
-                feat_index(s2, feat_params, idx2)
-                if not feat_covers(idx2, n_features):
+                if not covered(feat_index, feat_covers, s2, feat_params, idx2, n_features):
                     status[r] = NOT_COVERED
                     break
                 a2, st = transition(
@@ -338,8 +338,7 @@ def run_episodes(
                 for i in range(n_members):
                     out_shaping[r, ep, i] += f_out[i]
                 if every == 1:
-                    alpha_t[r] += 1
-                    alpha[r] = decay(alpha[r], alpha_t[r] - 1, tau, form)
+                    decay_alpha(alpha, alpha_t, r, tau, form)
                 if st != 0:
                     status[r] = st
                     break
@@ -358,14 +357,24 @@ def run_episodes(
                     out_follow[r, ep, i, k] = tr.follow[i, k]
             tr.episode[0] += 1
             if every == 0:
-                alpha_t[r] += 1
-                alpha[r] = decay(alpha[r], alpha_t[r] - 1, tau, form)
+                decay_alpha(alpha, alpha_t, r, tau, form)
         keep_alive(floats, values, ints)
 
 
 @njit(inline="always")
-def _run_scratch(n_members, n_actions):
-    return np.zeros(n_actions + 2 * (n_actions + n_members) + n_members)
+def _batch_scratch(q):
+    """The Python API's scratch for members' Q weights ``q`` (R, M, F, A): the arrays
+    ``floats`` and ``values``, which the caller keeps alive, and borrowed views into them:
+    ``qb`` (A,), ``scratch`` (2(A + M),), ``share`` (M,) and ``qs`` (M, A)."""
+    n_members, n_actions = q.shape[1], q.shape[3]
+    floats = np.zeros(n_actions + 2 * (n_actions + n_members) + n_members)
+    qb = borrowed(floats[:n_actions])
+    o = n_actions
+    scratch = borrowed(floats[o:o + 2 * (n_actions + n_members)])
+    o += 2 * (n_actions + n_members)
+    share = borrowed(floats[o:o + n_members])
+    values = np.zeros((n_members, n_actions))
+    return floats, values, qb, scratch, share, borrowed(values)
 
 
 @njit(inline="always")
@@ -378,27 +387,14 @@ def act_batch(
     If any active run's state is not covered by the features, its ``status`` is set to
     ``NOT_COVERED`` and no run is touched.
     """
-    n_members, n_actions = q.shape[1], q.shape[3]
-    floats = _run_scratch(n_members, n_actions)
-    qb = borrowed(floats[:n_actions])
-    o = n_actions
-    scratch = borrowed(floats[o:o + 2 * (n_actions + n_members)])
-    o += 2 * (n_actions + n_members)
-    share = borrowed(floats[o:o + n_members])
-    values = np.zeros((n_members, n_actions))
-    qs = borrowed(values)
+    floats, values, qb, scratch, share, qs = _batch_scratch(q)
     states, active, idx, q, phi, phi0, adv, constants, rng, actions, feat_params, status = (
         borrowed((states, active, idx, q, phi, phi0, adv, constants, rng, actions, feat_params,
                   status))
     )
     traces = borrowed(traces)
-    bad = False
-    for r in range(states.shape[0]):
-        if active[r]:
-            feat_index(states[r], feat_params, idx[r])
-            if not feat_covers(idx[r], q.shape[2]):
-                status[r] = NOT_COVERED
-                bad = True
+    bad = mark_uncovered(feat_index, feat_covers, states, active, feat_params, idx,
+                         q.shape[2], status)
     for r in range(states.shape[0]):
         if bad or not active[r]:
             continue
@@ -422,29 +418,17 @@ def learn_batch(
     state is not covered by the features, its ``status`` is set to ``NOT_COVERED`` and no run
     learns.
     """
-    n_members, n_actions = q.shape[1], q.shape[3]
-    floats = _run_scratch(n_members, n_actions)
-    qb = borrowed(floats[:n_actions])
-    o = n_actions
-    scratch = borrowed(floats[o:o + 2 * (n_actions + n_members)])
-    o += 2 * (n_actions + n_members)
-    share = borrowed(floats[o:o + n_members])
-    values = np.zeros((n_members, n_actions))
-    qs = borrowed(values)
+    floats, values, qb, scratch, share, qs = _batch_scratch(q)
     (states, actions, rewards, next_states, terminal, active, idx, idx2, q, phi, phi0, adv,
      constants, alpha, rng, feat_params, next_actions, f_out, status) = borrowed(
         (states, actions, rewards, next_states, terminal, active, idx, idx2, q, phi, phi0, adv,
          constants, alpha, rng, feat_params, next_actions, f_out, status)
     )
     traces = borrowed(traces)
-    bad = False
-    for r in range(states.shape[0]):
-        if active[r]:
-            feat_index(states[r], feat_params, idx[r])
-            feat_index(next_states[r], feat_params, idx2[r])
-            if not (feat_covers(idx[r], q.shape[2]) and feat_covers(idx2[r], q.shape[2])):
-                status[r] = NOT_COVERED
-                bad = True
+    bad = mark_uncovered(feat_index, feat_covers, states, active, feat_params, idx,
+                         q.shape[2], status)
+    bad |= mark_uncovered(feat_index, feat_covers, next_states, active, feat_params, idx2,
+                          q.shape[2], status)
     for r in range(states.shape[0]):
         if bad or not active[r]:
             continue

@@ -87,6 +87,7 @@ import numpy as np
 from numba import njit
 
 from advice.errors import PluginError
+from advice.kernels import greedy_action
 from advice.methods import is_compiled
 from advice.plugin_checks import float_vector
 from advice.registry import Registry
@@ -164,28 +165,7 @@ class EnsembleRule:
 
 
 # -- helpers for rule kernels ------------------------------------------------------------------
-@njit(cache=True, inline="always")
-def greedy_action(row, rng):
-    """argmax of ``row``, ties broken uniformly at random by reservoir sampling.
-
-    The same draws as the agent's own ε-greedy selection (one draw per tie met with the best
-    so far), so that a rule acting on one member's values draws as :class:`SarsaAgent` does.
-    """
-    best = row[0]
-    count = 1
-    choice = 0
-    for b in range(1, row.shape[0]):
-        if row[b] > best:
-            best = row[b]
-            count = 1
-            choice = b
-        elif row[b] == best:
-            count += 1
-            if integer(rng, count) == 0:
-                choice = b
-    return choice
-
-
+# ``greedy_action`` (imported above) is the agent's own tie-breaking argmax (advice.kernels).
 @njit(cache=True, inline="always")
 def uniform_argmax(row, rng):
     """argmax of ``row``, uniformly at random among the maxima; no draw when there is one."""

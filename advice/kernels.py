@@ -59,7 +59,8 @@ from advice.weights import weight_at
 
 __all__ = [
     "transition", "first_action", "run_episodes", "learn_batch", "act_batch", "decay",
-    "epsilon_at", "advisor_view", "step_context", "keep_alive",
+    "epsilon_at", "greedy_action", "advisor_view", "step_context", "keep_alive", "covered",
+    "mark_uncovered", "decay_alpha",
     "NONFINITE_ADVICE", "NONFINITE_Q", "NOT_COVERED",
 ]
 
@@ -80,24 +81,34 @@ def epsilon_at(constants, episode):
 
 
 @njit(cache=True, inline="always")
-def _select(qs, epsilon, rng):
-    """ε-greedy on ``qs`` with ties among the maxima broken uniformly at random."""
-    n = qs.shape[0]
-    if uniform(rng) < epsilon:
-        return integer(rng, n)
-    best = qs[0]
+def greedy_action(row, rng):
+    """argmax of ``row``, ties broken uniformly at random by reservoir sampling.
+
+    One draw per tie met with the best so far: the agent's greedy choice, and the ensemble
+    rules' (:mod:`advice.ensemble_rules`), so that a rule acting on one member's values draws
+    as :class:`advice.SarsaAgent` does.
+    """
+    best = row[0]
     count = 1
     choice = 0
-    for b in range(1, n):
-        if qs[b] > best:
-            best = qs[b]
+    for b in range(1, row.shape[0]):
+        if row[b] > best:
+            best = row[b]
             count = 1
             choice = b
-        elif qs[b] == best:
+        elif row[b] == best:
             count += 1
             if integer(rng, count) == 0:  # reservoir sampling: uniform over the ties
                 choice = b
     return choice
+
+
+@njit(cache=True, inline="always")
+def _select(qs, epsilon, rng):
+    """ε-greedy on ``qs`` with ties among the maxima broken uniformly at random."""
+    if uniform(rng) < epsilon:
+        return integer(rng, qs.shape[0])
+    return greedy_action(qs, rng)
 
 
 @njit(inline="always")
@@ -261,10 +272,38 @@ def decay(alpha, t, tau, form):
     return alpha
 
 
+@njit(inline="always")
+def decay_alpha(alpha, alpha_t, r, tau, form):
+    """Run ``r``'s α decays once (:func:`decay`, its ``t`` counted in ``alpha_t``)."""
+    alpha_t[r] += 1
+    alpha[r] = decay(alpha[r], alpha_t[r] - 1, tau, form)
+
+
 @njit(cache=True, inline="never")
 def keep_alive(*arrays):
     """Nothing: a last use that keeps ``arrays`` alive while borrowed views point into them."""
     return None
+
+
+@njit(inline="always")
+def covered(feat_index, feat_covers, state, feat_params, idx, n_features):
+    """Write the active features of ``state`` into ``idx``; whether the features cover it."""
+    feat_index(state, feat_params, idx)
+    return feat_covers(idx, n_features)
+
+
+@njit(inline="always")
+def mark_uncovered(feat_index, feat_covers, states, active, feat_params, idx, n_features,
+                   status):
+    """Index the state of every ``active`` run into its row of ``idx`` (R, n_active); set
+    ``status`` to ``NOT_COVERED`` where the features do not cover it; whether any was not."""
+    bad = False
+    for r in range(states.shape[0]):
+        if active[r] and not covered(feat_index, feat_covers, states[r], feat_params, idx[r],
+                                     n_features):
+            status[r] = NOT_COVERED
+            bad = True
+    return bad
 
 
 @njit(inline="always")
@@ -331,8 +370,7 @@ def run_episodes(
             if status[r] != 0:
                 break
             env_reset(s, env_params, rng_r)
-            feat_index(s, feat_params, idx)
-            if not feat_covers(idx, q_r.shape[0]):
+            if not covered(feat_index, feat_covers, s, feat_params, idx, q_r.shape[0]):
                 status[r] = NOT_COVERED
                 break
             a = first_action(
@@ -348,8 +386,7 @@ def run_episodes(
                     s2[j] = s[j]
                 reward, terminal = env_step(s2, a, env_params, rng_r)
                 steps += 1
-                feat_index(s2, feat_params, idx2)
-                if not feat_covers(idx2, q_r.shape[0]):
+                if not covered(feat_index, feat_covers, s2, feat_params, idx2, q_r.shape[0]):
                     status[r] = NOT_COVERED
                     break
                 a2, st = transition(
@@ -362,8 +399,7 @@ def run_episodes(
                 for i in range(n_adv):
                     f_sum[i] += f_out[i]
                 if every == 1:
-                    alpha_t[r] += 1
-                    alpha[r] = decay(alpha[r], alpha_t[r] - 1, tau, form)
+                    decay_alpha(alpha, alpha_t, r, tau, form)
                 if st != 0:
                     status[r] = st
                     break
@@ -384,8 +420,7 @@ def run_episodes(
                     out_follow[r, ep, i, 1] = tr.follow[i, 1]
             tr.episode[0] += 1
             if every == 0:
-                alpha_t[r] += 1
-                alpha[r] = decay(alpha[r], alpha_t[r] - 1, tau, form)
+                decay_alpha(alpha, alpha_t, r, tau, form)
         keep_alive(floats, ints)  # the scratch the borrowed views point into
 
 
@@ -408,13 +443,8 @@ def act_batch(
                   status))
     )
     traces = borrowed(traces)
-    bad = False
-    for r in range(states.shape[0]):
-        if active[r]:
-            feat_index(states[r], feat_params, idx[r])
-            if not feat_covers(idx[r], q.shape[1]):
-                status[r] = NOT_COVERED
-                bad = True
+    bad = mark_uncovered(feat_index, feat_covers, states, active, feat_params, idx,
+                         q.shape[1], status)
     for r in range(states.shape[0]):
         if bad or not active[r]:
             continue
@@ -445,15 +475,10 @@ def learn_batch(
          constants, alpha, rng, feat_params, next_actions, f_out, status)
     )
     traces = borrowed(traces)
-    bad = False
-    for r in range(states.shape[0]):
-        if active[r]:
-            feat_index(states[r], feat_params, idx[r])
-            feat_index(next_states[r], feat_params, idx2[r])
-            if not (feat_covers(idx[r], q.shape[1])
-                    and feat_covers(idx2[r], q.shape[1])):
-                status[r] = NOT_COVERED
-                bad = True
+    bad = mark_uncovered(feat_index, feat_covers, states, active, feat_params, idx,
+                         q.shape[1], status)
+    bad |= mark_uncovered(feat_index, feat_covers, next_states, active, feat_params, idx2,
+                          q.shape[1], status)
     for r in range(states.shape[0]):
         if bad or not active[r]:
             continue
