@@ -421,7 +421,8 @@ class SarsaAgent:
         )
 
     def specialised_step(self, env=None):
-        """The generated module of the compiled step for these plugins (:mod:`advice.step_cache`).
+        """The generated module of the compiled step for these plugins (:mod:`advice.step_cache`;
+        an :class:`advice.EnsembleAgent`'s: :mod:`advice.ensemble_step`).
 
         Args:
             env: An environment (or its ``EnvKernel``) for ``run_episodes``; None for the
@@ -464,6 +465,9 @@ class SarsaAgent:
             env: An environment with a ``kernel()`` method (``envs``) or its ``EnvKernel``.
             n_episodes: Episodes per run (≥ 1).
             progress: Show a progress bar (default: only on a terminal).
+
+        Returns:
+            The :class:`EpisodeLog` of these episodes.
         """
         n_episodes = check_int("n_episodes", n_episodes, low=1)
         ek = env.kernel() if hasattr(env, "kernel") else env
@@ -480,11 +484,8 @@ class SarsaAgent:
         ek.reset(start, ek.params, self.rng[0].copy())
         self.check_plugins(start)
         step = self._step(ek)
-        n_adv = len(self._active_advisors)
-        steps = np.zeros((self.runs, n_episodes), dtype=np.int64)
-        returns = np.zeros((self.runs, n_episodes))
-        shaping = np.zeros((self.runs, n_episodes, n_adv))
-        follow = np.zeros((self.runs, n_episodes if self.diagnostics else 1, n_adv, 2))
+        outputs = self._episode_outputs(n_episodes)
+        steps = outputs[0]
         status = np.zeros(self.runs, dtype=np.int64)
         every, form = self.step_size.codes
         bar = progress_bar(n_episodes, progress, f"{ek.name} x{self.runs} runs", "episode")
@@ -495,8 +496,7 @@ class SarsaAgent:
             while ep < n_episodes:
                 n = min(chunk, n_episodes - ep)
                 began = time.perf_counter()
-                self._run_blocks(step, ek, every, form, ep, n, steps, returns, shaping, follow,
-                                 status)
+                self._run_blocks(step, ek, every, form, ep, n, outputs, status)
                 self._raise_status(status)
                 ep += n
                 self.episodes_done += n
@@ -508,6 +508,21 @@ class SarsaAgent:
         finally:
             if bar is not None:
                 bar.close()
+        return self._episode_log(outputs)
+
+    def _episode_outputs(self, n_episodes: int) -> tuple:
+        """The compiled loop's output arrays for ``n_episodes`` (``kernels.run_episodes``)."""
+        n_adv = len(self._active_advisors)
+        return (
+            np.zeros((self.runs, n_episodes), dtype=np.int64),  # steps
+            np.zeros((self.runs, n_episodes)),  # returns
+            np.zeros((self.runs, n_episodes, n_adv)),  # shaping
+            np.zeros((self.runs, n_episodes if self.diagnostics else 1, n_adv, 2)),  # follow
+        )
+
+    def _episode_log(self, outputs: tuple) -> EpisodeLog:
+        """The log of the episodes whose outputs (:meth:`_episode_outputs`) are filled."""
+        steps, returns, shaping, follow = outputs
         if not self.diagnostics:
             return EpisodeLog(steps, returns, shaping, self.advisor_names)
         return EpisodeLog(steps, returns, shaping, self.advisor_names, follow[..., 0],
@@ -528,8 +543,7 @@ class SarsaAgent:
             return
         entry(*args)
 
-    def _run_blocks(self, step, ek, every, form, ep, n, steps, returns, shaping, follow,
-                    status):
+    def _run_blocks(self, step, ek, every, form, ep, n, outputs, status):
         """The compiled loop over the runs: all at once, or in blocks shared by the threads.
 
         Four blocks per thread keep the threads busy to the end of a chunk even when some runs'
@@ -537,6 +551,7 @@ class SarsaAgent:
         """
         n_blocks = 1 if self.threads == 1 else min(self.runs, 4 * self.threads)
         bounds = np.linspace(0, self.runs, n_blocks + 1).astype(int)
+        traces = type(self._traces)  # Traces, or an ensemble's EnsembleTraces
 
         def block(lo, hi):
             self._compiled(
@@ -545,8 +560,8 @@ class SarsaAgent:
                 self.features.n_active, self.q[lo:hi], self.phi[lo:hi], self.phi0[lo:hi],
                 self._adv, self._lc, self.alpha[lo:hi], self.alpha_t[lo:hi],
                 (self.step_size.tau, every, form), self.rng[lo:hi],
-                Traces(*(t[lo:hi] for t in self._traces)), ep, n,
-                (steps[lo:hi], returns[lo:hi], shaping[lo:hi], follow[lo:hi]), status[lo:hi],
+                traces(*(t[lo:hi] for t in self._traces)), ep, n,
+                tuple(o[lo:hi] for o in outputs), status[lo:hi],
             )
 
         if self.threads == 1:
@@ -568,6 +583,7 @@ class SarsaAgent:
         """Actions of the runs in the first states of episodes, ``(runs, d) -> (runs,)``.
 
         Only runs whose ``active`` flag is set (default: all) draw an action; others get 0.
+        Starts the episode of those runs: traces, methods' memory and counts start at 0.
         """
         states = self._states(states, "states")
         self.check_plugins(states[0])
@@ -591,12 +607,9 @@ class SarsaAgent:
             ``(next_actions, shaping)``: (runs,) int64 and (runs, advisors) shaping rewards
             (each advisor's w_i(e) F_i; the rule combines them into the one Q learns on).
         """
-        states = self._states(states, "states")
-        next_states = self._states(next_states, "next_states")
-        actions = action_batch(actions, self.runs, self.n_actions)
-        rewards = reward_batch(rewards, self.runs)
-        terminated = flag_batch("terminated", terminated, self.runs)
-        active = self._mask(active)
+        states, actions, rewards, next_states, terminated, active = self._transitions(
+            states, actions, rewards, next_states, terminated, active
+        )
         next_actions = np.zeros(self.runs, dtype=np.int64)
         f_out = np.zeros((self.runs, len(self._active_advisors)))
         status = np.zeros(self.runs, dtype=np.int64)
@@ -644,6 +657,15 @@ class SarsaAgent:
         if active is None:
             return np.ones(self.runs, dtype=np.bool_)
         return flag_batch("active", active, self.runs)
+
+    def _transitions(self, states, actions, rewards, next_states, terminated, active):
+        """A batch of transitions for ``learn``, checked and as the compiled step takes them."""
+        states = self._states(states, "states")
+        next_states = self._states(next_states, "next_states")
+        actions = action_batch(actions, self.runs, self.n_actions)
+        rewards = reward_batch(rewards, self.runs)
+        terminated = flag_batch("terminated", terminated, self.runs)
+        return states, actions, rewards, next_states, terminated, self._mask(active)
 
     def _states(self, states, name):
         return state_batch(name, states, self.runs, self.features.state_dim)

@@ -14,22 +14,19 @@ same transitions; the action is the ensemble rule's (:mod:`advice.ensemble_rules
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from advice.advisor import Advisor
 from advice.agent import EpisodeLog, SarsaAgent
-from advice.batch_inputs import action_batch, flag_batch, reward_batch
+from advice.batch_inputs import action_batch
 from advice.ensemble_kernels import EnsembleConstants, EnsembleTraces
 from advice.ensemble_rules import EnsembleRule, ensemble_rules
 from advice.ensemble_step import specialised_ensemble_step
 from advice.features import FeatureKernel
-from advice.progress import progress_bar
-from advice.validation import check_choice, check_int
+from advice.validation import check_choice
 
 __all__ = ["EnsembleAgent", "EnsembleLog", "LEARNING"]
 
@@ -220,110 +217,27 @@ class EnsembleAgent(SarsaAgent):
         )
 
     def run(self, env, n_episodes: int, progress: bool | None = None) -> EnsembleLog:
-        """Run ``n_episodes`` more episodes of every run in the compiled loop.
+        """Run ``n_episodes`` more episodes of every run in the compiled loop
+        (:meth:`advice.SarsaAgent.run`); return their :class:`EnsembleLog`."""
+        return super().run(env, n_episodes, progress)
 
-        Args:
-            env: An environment with a ``kernel()`` method (``envs``) or its ``EnvKernel``.
-            n_episodes: Episodes per run (≥ 1).
-            progress: Show a progress bar (default: only on a terminal).
-
-        Returns:
-            The :class:`EnsembleLog` of these episodes.
-        """
-        n_episodes = check_int("n_episodes", n_episodes, low=1)
-        ek = env.kernel() if hasattr(env, "kernel") else env
-        if ek.n_actions != self.n_actions:
-            raise ValueError(
-                f"env {ek.name} has {ek.n_actions} actions, the agent {self.n_actions}"
-            )
-        if ek.state_dim != self.features.state_dim:
-            raise ValueError(
-                f"state dimension: env {ek.name} gives states of {ek.state_dim} variables, the "
-                f"features {self.features.name} read {self.features.state_dim}"
-            )
-        start = np.zeros(ek.state_dim)
-        ek.reset(start, ek.params, self.rng[0].copy())
-        self.check_plugins(start)
-        step = self._step(ek)
+    def _episode_outputs(self, n_episodes: int) -> tuple:
+        """The compiled loop's outputs (``ensemble_kernels.run_episodes``)."""
         n = self.n_members
-        steps = np.zeros((self.runs, n_episodes), dtype=np.int64)
-        returns = np.zeros((self.runs, n_episodes))
-        shaping = np.zeros((self.runs, n_episodes, n))
-        follow = np.zeros((self.runs, n_episodes, n, 3))
-        decisions = np.zeros((self.runs, n_episodes))
-        outputs = (steps, returns, shaping, follow, decisions)
-        status = np.zeros(self.runs, dtype=np.int64)
-        every, form = self.step_size.codes
-        bar = progress_bar(n_episodes, progress, f"{ek.name} x{self.runs} runs", "episode")
-        ep, chunk = 0, 1
-        try:
-            while ep < n_episodes:  # chunks that grow while a call takes under 0.1 s
-                k = min(chunk, n_episodes - ep)
-                began = time.perf_counter()
-                self._run_ensemble(step, ek, every, form, ep, k, outputs, status)
-                self._raise_status(status)
-                ep += k
-                self.episodes_done += k
-                if time.perf_counter() - began < 0.1:
-                    chunk *= 2
-                if bar is not None:
-                    bar.update(k)
-                    bar.set_postfix(steps=f"{steps[:, ep - 1].mean():.0f}")
-        finally:
-            if bar is not None:
-                bar.close()
+        return (
+            np.zeros((self.runs, n_episodes), dtype=np.int64),  # steps
+            np.zeros((self.runs, n_episodes)),  # returns
+            np.zeros((self.runs, n_episodes, n)),  # shaping
+            np.zeros((self.runs, n_episodes, n, 3)),  # follow
+            np.zeros((self.runs, n_episodes)),  # decisions
+        )
+
+    def _episode_log(self, outputs: tuple) -> EnsembleLog:
+        steps, returns, shaping, follow, decisions = outputs
         return EnsembleLog(steps, returns, shaping, self.advisor_names, follow[..., 0],
                            follow[..., 1], decisions=decisions, votes=follow[..., 2])
 
-    def _run_ensemble(self, step, ek, every, form, ep, n, outputs, status):
-        """The compiled loop over the runs: all at once, or in blocks shared by the threads."""
-        n_blocks = 1 if self.threads == 1 else min(self.runs, 4 * self.threads)
-        bounds = np.linspace(0, self.runs, n_blocks + 1).astype(int)
-
-        def block(lo, hi):
-            self._compiled(
-                step.run_episodes,
-                ek.params, ek.state_dim, ek.max_steps, self.features.params,
-                self.features.n_active, self.q[lo:hi], self.phi[lo:hi], self.phi0[lo:hi],
-                self._adv, self._lc, self.alpha[lo:hi], self.alpha_t[lo:hi],
-                (self.step_size.tau, every, form), self.rng[lo:hi],
-                EnsembleTraces(*(t[lo:hi] for t in self._traces)), ep, n,
-                tuple(o[lo:hi] for o in outputs), status[lo:hi],
-            )
-
-        if self.threads == 1:
-            block(0, self.runs)
-            return
-        if step.run_episodes not in self._entries:
-            block(0, 1)  # compile and keep the entry point before the threads start
-            bounds[0] = 1
-            bounds = bounds[1:] if bounds[1] == 1 else bounds
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="advice")
-        futures = [self._pool.submit(block, lo, hi)
-                   for lo, hi in zip(bounds[:-1], bounds[1:], strict=True)]
-        for future in futures:
-            future.result()
-
     # -- the Python API -------------------------------------------------------------------------
-    def act(self, states, active=None) -> np.ndarray:
-        """Actions of the runs in the first states of episodes, ``(runs, d) -> (runs,)``.
-
-        Only runs whose ``active`` flag is set (default: all) draw an action; others get 0.
-        Starts the episode of those runs: traces, methods' memory and counts start at 0.
-        """
-        states = self._states(states, "states")
-        self.check_plugins(states[0])
-        actions = np.zeros(self.runs, dtype=np.int64)
-        status = np.zeros(self.runs, dtype=np.int64)
-        self._compiled(
-            self._step().act_batch, states, self._mask(active), self._idx, self.q, self.phi,
-            self.phi0, self._adv, self._lc, self.rng, actions, self.features.params,
-            self._traces, status,
-        )
-        self._raise_status(status, states)
-        return actions
-
     def learn(self, states, actions, rewards, next_states, terminated, active=None,
               next_actions=None):
         """Learn from one transition of every run with every member; return the next actions.
@@ -343,12 +257,9 @@ class EnsembleAgent(SarsaAgent):
             ``(next_actions, shaping)``: (runs,) int64 and (runs, members), each member's
             shaping w_i(e) F_i.
         """
-        states = self._states(states, "states")
-        next_states = self._states(next_states, "next_states")
-        actions = action_batch(actions, self.runs, self.n_actions)
-        rewards = reward_batch(rewards, self.runs)
-        terminated = flag_batch("terminated", terminated, self.runs)
-        active = self._mask(active)
+        states, actions, rewards, next_states, terminated, active = self._transitions(
+            states, actions, rewards, next_states, terminated, active
+        )
         if next_actions is None:
             chosen = np.full(self.runs, -1, dtype=np.int64)
         else:
@@ -390,12 +301,6 @@ class EnsembleAgent(SarsaAgent):
             f"member must be an index in 0..{self.n_members - 1} or a name "
             f"({', '.join(self._names)}); got {member!r}"
         )
-
-    def specialised_step(self, env=None):
-        """The generated module of the compiled ensemble step (:mod:`advice.ensemble_step`)."""
-        if env is not None and hasattr(env, "kernel"):
-            env = env.kernel()
-        return self._step(env)
 
     def describe(self) -> dict:
         """Plain data describing the ensemble (for manifests)."""
