@@ -10,8 +10,9 @@ from dataclasses import dataclass, field
 
 import numba
 import numpy as np
+from numba.core.dispatcher import Dispatcher
 
-from advice import kernels
+from advice import generic_step, kernels, tiers
 from advice.advisor import Advisor
 from advice.batch_inputs import action_batch, flag_batch, reward_batch, state_batch
 from advice.combinations import CombinationRule, combinations
@@ -139,6 +140,14 @@ class SarsaAgent:
         diagnostics: Count, per advisor and episode, how often its preferred action was taken
             (:class:`EpisodeLog` ``opinions``, ``followed``); costs a second pass over the
             biases at every step.
+        jit: Which compiled step runs (:mod:`advice.tiers`): ``"generic"`` (compiled once per
+            machine, the plugins' kernels passed at run time: a new set of plugins starts at
+            once), ``"specialised"`` (every kernel inlined: fastest per step, a new set
+            compiles for ~10-20 s once per machine) or ``"auto"`` (the default, or the
+            environment variable ``ADVICE_JIT``): the specialised step when it is already
+            compiled, else the generic one, and on a long run the specialised step compiled in
+            a background thread and swapped in between episodes. Every choice gives the same
+            results, bit for bit.
     """
 
     def __init__(
@@ -162,7 +171,9 @@ class SarsaAgent:
         combination: str | CombinationRule = "sum",
         combination_params: dict | None = None,
         diagnostics: bool = False,
+        jit: str | None = None,
     ):
+        self.jit = tiers.jit_choice(jit)
         self.n_actions = check_int("n_actions", n_actions, low=1)
         self.runs = check_int("runs", runs, low=1)
         self.gamma = check_number("gamma", gamma, 0.0, 1.0)
@@ -273,6 +284,11 @@ class SarsaAgent:
         for k, adv in enumerate(active):
             self._write_weight(k, adv.weight)
         self._active_advisors = active
+        if self.jit == "generic" and not generic_step.supports(len(active)):
+            raise ValueError(
+                f"jit='generic': the generic step serves 1 to {generic_step.MAX_ADVISORS} "
+                f"advisors; got {len(active)} (use jit='specialised' or 'auto')"
+            )
         self._names = _distinct([a.name for a in active])
         for adv in self.advisors:
             adv._bind(self)
@@ -283,6 +299,8 @@ class SarsaAgent:
         self._pool = None
         self._entries = {}
         self._python_steps = {}  # the Python API's step, by unit_weights
+        self._generic_steps = {}  # the generic step, by environment kernels
+        self.tier_log: list[tuple[int, str]] = []  # (episode, tier) where a tier took over
 
     @property
     def advisor_names(self) -> list[str]:
@@ -430,14 +448,49 @@ class SarsaAgent:
         """
         if env is not None and hasattr(env, "kernel"):
             env = env.kernel()
-        return self._step(env)
+        return self._specialised(env)
 
     @property
     def _rule(self):
         return (self.combination.shaping, self.combination.bias)
 
-    def _step(self, ek=None):
-        """The generated step module for these plugins (and the environment ``ek``).
+    def _step(self, ek=None, tier: str | None = None):
+        """The compiled step for these plugins (and the environment ``ek``) in ``tier``
+        (default: the one :meth:`_tier` picks): a :class:`advice.generic_step.GenericStep`
+        or the generated specialised module; both have the same entry points."""
+        if tier is None and ek is None:  # the Python API keeps the tier it started in
+            tier = self._api_tier = getattr(self, "_api_tier", None) or self._tier()
+        if (tier or self._tier(ek)) == "generic":
+            return self._generic(ek)
+        return self._specialised(ek)
+
+    def _tier(self, ek=None) -> str:
+        """The tier a step starts in: ``jit``'s, or for ``auto`` the specialised step when it
+        is compiled already (in this process or in the cache), else the generic one."""
+        if self.jit == "specialised" or not self._generic_supported():
+            return "specialised"
+        if self.jit == "generic":
+            return "generic"
+        entry = "learn_batch" if ek is None else "run_episodes"
+        return "specialised" if tiers.compiled(self._specialised(ek), entry) else "generic"
+
+    def _generic_supported(self) -> bool:
+        return generic_step.supports(len(self._slots))
+
+    def _generic(self, ek=None):
+        """The generic step (:mod:`advice.generic_step`) for these plugins and ``ek``."""
+        key = None if ek is None else (ek.step, ek.reset)
+        step = self._generic_steps.get(key)
+        if step is None:
+            step = self._generic_steps[key] = generic_step.GenericStep(
+                self._slots, self.features.index, self.features.covers,
+                None if ek is None else ek.step, None if ek is None else ek.reset,
+                self._rule, self._adv, self.diagnostics,
+            )
+        return step
+
+    def _specialised(self, ek=None):
+        """The generated specialised step module for these plugins (and the environment ``ek``).
 
         While every advisor's weight is the constant 1 (the default), this is the step that
         leaves the weights out (``step_cache.combine_source``); once one is not, the general
@@ -483,17 +536,26 @@ class SarsaAgent:
         start = np.zeros(ek.state_dim)
         ek.reset(start, ek.params, self.rng[0].copy())
         self.check_plugins(start)
-        step = self._step(ek)
+        tier = self._tier(ek)
+        step = self._step(ek, tier)
+        self.tier_log.append((self.episodes_done, tier))
         outputs = self._episode_outputs(n_episodes)
         steps = outputs[0]
         status = np.zeros(self.runs, dtype=np.int64)
         every, form = self.step_size.codes
         bar = progress_bar(n_episodes, progress, f"{ek.name} x{self.runs} runs", "episode")
-        ep, chunk = 0, 1
+        ep, chunk, promotion = 0, 1, None
+        began_run = time.perf_counter()
         try:
             # Episodes go to the compiled loop in chunks that grow while a call takes under
             # 0.1 s: the progress bar moves and Ctrl-C is heard, at little call overhead.
             while ep < n_episodes:
+                if promotion is not None and promotion.ready(wait=self._wait_for_promotion):
+                    special = promotion.result()
+                    promotion = None
+                    if special is not None:  # the specialised step takes over (advice.tiers)
+                        step, tier = special, "specialised"
+                        self.tier_log.append((self.episodes_done, tier))
                 n = min(chunk, n_episodes - ep)
                 began = time.perf_counter()
                 self._run_blocks(step, ek, every, form, ep, n, outputs, status)
@@ -505,10 +567,33 @@ class SarsaAgent:
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(steps=f"{steps[:, ep - 1].mean():.0f}")
+                if tier == "generic" and promotion is None and self._promote(ek):
+                    ahead = (time.perf_counter() - began_run) / ep * (n_episodes - ep)
+                    if ahead > self.promote_after:
+                        promotion = tiers.Promotion(
+                            self._specialised(ek), "run_episodes",
+                            self._block_args(ek, every, form, ep, 1, outputs, status, 0, 1),
+                            self._entries,
+                        )
+                        self._promoted.add((ek.step, ek.reset))
         finally:
             if bar is not None:
                 bar.close()
         return self._episode_log(outputs)
+
+    #: Seconds of generic work ahead of a run above which ``jit="auto"`` compiles the
+    #: specialised step in the background (:data:`advice.tiers.PROMOTE_AFTER`).
+    promote_after = tiers.PROMOTE_AFTER
+    #: Wait for a background compilation at the next chunk instead of going on (tests).
+    _wait_for_promotion = False
+
+    def _promote(self, ek) -> bool:
+        """Whether ``auto`` may still compile the specialised step for ``ek`` (once per env)."""
+        if self.jit != "auto":
+            return False
+        if not hasattr(self, "_promoted"):
+            self._promoted = set()
+        return (ek.step, ek.reset) not in self._promoted
 
     def _episode_outputs(self, n_episodes: int) -> tuple:
         """The compiled loop's output arrays for ``n_episodes`` (``kernels.run_episodes``)."""
@@ -535,6 +620,9 @@ class SarsaAgent:
         always passes the same types, so the compiled entry point found on the first call is
         kept.
         """
+        if not isinstance(dispatcher, Dispatcher):  # a generic step: it keeps its entry points
+            dispatcher(*args)
+            return
         entry = self._entries.get(dispatcher)
         if entry is None:
             dispatcher(*args)
@@ -542,6 +630,24 @@ class SarsaAgent:
             self._entries[dispatcher] = dispatcher.overloads[signature].entry_point
             return
         entry(*args)
+
+    def _block_args(self, ek, every, form, ep, n, outputs, status, lo, hi) -> tuple:
+        """The arguments of ``run_episodes`` (after its kernels) for the runs ``lo:hi``."""
+        traces = type(self._traces)  # Traces, or an ensemble's EnsembleTraces
+        return (
+            ek.params, ek.state_dim, ek.max_steps, self.features.params,
+            self.features.n_active, self.q[lo:hi], self.phi[lo:hi], self.phi0[lo:hi],
+            self._adv, self._lc, self.alpha[lo:hi], self.alpha_t[lo:hi],
+            (self.step_size.tau, every, form), self.rng[lo:hi],
+            traces(*(t[lo:hi] for t in self._traces)), ep, n,
+            tuple(o[lo:hi] for o in outputs), status[lo:hi],
+        )
+
+    def _ready(self, entry) -> bool:
+        """Whether the entry point ``entry`` is compiled (a generic step's, or kept here)."""
+        if isinstance(entry, Dispatcher):
+            return entry in self._entries
+        return entry.__self__.ready(entry.__name__)
 
     def _run_blocks(self, step, ek, every, form, ep, n, outputs, status):
         """The compiled loop over the runs: all at once, or in blocks shared by the threads.
@@ -551,23 +657,15 @@ class SarsaAgent:
         """
         n_blocks = 1 if self.threads == 1 else min(self.runs, 4 * self.threads)
         bounds = np.linspace(0, self.runs, n_blocks + 1).astype(int)
-        traces = type(self._traces)  # Traces, or an ensemble's EnsembleTraces
 
         def block(lo, hi):
-            self._compiled(
-                step.run_episodes,
-                ek.params, ek.state_dim, ek.max_steps, self.features.params,
-                self.features.n_active, self.q[lo:hi], self.phi[lo:hi], self.phi0[lo:hi],
-                self._adv, self._lc, self.alpha[lo:hi], self.alpha_t[lo:hi],
-                (self.step_size.tau, every, form), self.rng[lo:hi],
-                traces(*(t[lo:hi] for t in self._traces)), ep, n,
-                tuple(o[lo:hi] for o in outputs), status[lo:hi],
-            )
+            self._compiled(step.run_episodes,
+                           *self._block_args(ek, every, form, ep, n, outputs, status, lo, hi))
 
         if self.threads == 1:
             block(0, self.runs)
             return
-        if step.run_episodes not in self._entries:
+        if not self._ready(step.run_episodes):
             block(0, 1)  # compile and keep the entry point before the threads start
             bounds[0] = 1
             bounds = bounds[1:] if bounds[1] == 1 else bounds  # drop an emptied first block

@@ -202,8 +202,15 @@ class EnsembleAgent(SarsaAgent):
         return self.q.shape[1]
 
     # -- the compiled step ----------------------------------------------------------------------
-    def _step(self, ek=None):
-        """The generated ensemble step for these plugins (and the environment ``ek``)."""
+    def _generic_supported(self) -> bool:
+        return False  # the ensemble's step has one tier: the specialised one
+
+    def _specialised(self, ek=None):
+        return self._step(ek)
+
+    def _step(self, ek=None, tier=None):
+        """The generated ensemble step for these plugins (and the environment ``ek``); the
+        ensemble has the specialised tier only (``tier`` is ignored)."""
         if ek is None:
             step = self._python_steps.get("ensemble")
             if step is None:

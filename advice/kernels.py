@@ -19,9 +19,11 @@ where an action is chosen, whether its bias prefers some actions and whether the
 among those it prefers most (``Traces.follow``).
 
 The step has no branch per method: it calls the advisors' method kernels (``advice.methods``
-gives their protocol) through three dispatch functions, ``bias_of(i, ...)``,
-``learn_of(i, ...)`` and ``shaping_of(i, ...)``, which call advisor ``i``'s kernels with its
-signal and potential. Those and the environment's and features' kernels are arguments of the
+gives their protocol) through three dispatch functions, ``bias_of(adv, i, ...)``,
+``learn_of(adv, i, ...)`` and ``shaping_of(adv, i, ...)``, which call advisor ``i``'s kernels
+with its signal and potential (``adv`` the advisors' table: the generic step,
+:mod:`advice.generic_step`, finds the kernels there; the specialised one has them as
+globals). Those and the environment's and features' kernels are arguments of the
 functions here; :mod:`advice.step_cache` generates, for each set of plugins, a module whose
 entry points pass them in as globals, so the whole specialised step is cached on disk by numba.
 The functions that receive kernels are inlined (``inline="always"``) into those entry points:
@@ -147,13 +149,13 @@ def _scores(bias_of, combine_bias, state, idx, q, phi, phi0, adv, tr, ctx, qs, q
     for b in range(n_actions):
         qs[b] = value(q, idx, b)
     for i in range(adv.c.shape[0]):
-        k = combine_bias(tr.weight[i], i, adv.rule_params)  # w_i(e) θ_i
+        k = combine_bias(adv, tr.weight[i], i)  # w_i(e) θ_i
         if k == 1.0:
-            bias_of(i, state, idx, ctx, advisor_view(adv, i, phi, phi0, tr), qs)
+            bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, phi, phi0, tr), qs)
         elif k != 0.0:
             for b in range(n_actions):
                 qb[b] = 0.0
-            bias_of(i, state, idx, ctx, advisor_view(adv, i, phi, phi0, tr), qb)
+            bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, phi, phi0, tr), qb)
             for b in range(n_actions):
                 qs[b] += k * qb[b]
 
@@ -172,7 +174,7 @@ def count_follow(bias_of, state, idx, phi, phi0, adv, tr, ctx, action, qb):
     for i in range(adv.c.shape[0]):
         for b in range(n_actions):
             qb[b] = 0.0
-        bias_of(i, state, idx, ctx, advisor_view(adv, i, phi, phi0, tr), qb)
+        bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, phi, phi0, tr), qb)
         high = qb[0]
         low = qb[0]
         for b in range(1, n_actions):
@@ -242,12 +244,12 @@ def transition(
     f_total = 0.0
     for i in range(adv.c.shape[0]):
         view = advisor_view(adv, i, phi, phi0, tr)
-        phi_before = learn_of(i, step, ctx, view)  # Φ_t(s, a); Φ learns (Eqs. 10-12)
-        f = shaping_of(i, step, phi_before, ctx, view)  # e.g. Eq. 13
+        phi_before = learn_of(adv, i, step, ctx, view)  # Φ_t(s, a); Φ learns (Eqs. 10-12)
+        f = shaping_of(adv, i, step, phi_before, ctx, view)  # e.g. Eq. 13
         if not (np.isfinite(f) and np.isfinite(phi_before)):
             status = np.int64(NONFINITE_ADVICE + i)
         # f_i = w_i(e) F_i, folded into the rule's F (e.g. F += f_i)
-        f_i, f_total = combine_shaping(f_total, i, tr.weight[i], f, adv.rule_params)
+        f_i, f_total = combine_shaping(adv, f_total, i, tr.weight[i], f)
         f_out[i] = f_i
     q_sa = value(q, idx, a)
     q_s2a2 = 0.0 if terminal else value(q, idx2, a2)

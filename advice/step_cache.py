@@ -56,9 +56,10 @@ __all__ = [
     "CacheWarning", "Slot", "cache_dir", "specialised_step", "kernel_fingerprint", "info",
     "clear", "combine_source", "entry_points_source", "library_fingerprint", "inlined",
     "write_module", "in_memory_module", "dispatch_source", "header_source", "load_step",
+    "load_module",
 ]
 
-FORMAT = "advice-step-v2"  # bump when the generated source's shape changes
+FORMAT = "advice-step-v3"  # bump when the generated source's shape changes
 PREFIX = "advice_step_"
 
 
@@ -201,8 +202,8 @@ def combine_source(unit_weights: bool) -> list[str]:
     """Source lines of ``combine_bias`` and ``combine_shaping``: the rule's kernels with the
     advisors' weights w_i(e) (:mod:`advice.weights`).
 
-    ``combine_bias(w, i, params)`` is k_i = w_i(e) θ_i, the factor of advisor i's bias, and
-    ``combine_shaping(total, i, w, f, params)`` returns ``(f_i, F)``: f_i = w_i(e) F_i and the
+    ``combine_bias(table, w, i)`` is k_i = w_i(e) θ_i, the factor of advisor i's bias, and
+    ``combine_shaping(table, total, i, w, f)`` returns ``(f_i, F)``: f_i = w_i(e) F_i and the
     rule's fold of it into the combined shaping F. With ``unit_weights`` (every advisor's
     weight the constant 1, the default) w is left out: w × x = x exactly, so the results are
     the same, and the step compiles as if weights did not exist (with the ``sum`` rule, k_i is
@@ -214,32 +215,34 @@ def combine_source(unit_weights: bool) -> list[str]:
         "",
         "",
         '@njit(inline="always")',
-        "def combine_bias(w, i, params):",
-        f"    return {w}rule_bias(i, params)  # k_i = w_i(e) θ_i ({why})",
+        "def combine_bias(table, w, i):",
+        f"    return {w}rule_bias(i, table.rule_params)  # k_i = w_i(e) θ_i ({why})",
         "",
         "",
         '@njit(inline="always")',
-        "def combine_shaping(total, i, w, f, params):",
+        "def combine_shaping(table, total, i, w, f):",
         f"    f_i = {w}f  # f_i = w_i(e) F_i ({why})",
-        "    return f_i, rule_shaping(total, i, f_i, params)",
+        "    return f_i, rule_shaping(total, i, f_i, table.rule_params)",
     ]
 
 
-def dispatch_source(n: int) -> list[str]:
+def dispatch_source(n: int, table: bool = False) -> list[str]:
     """Source lines of ``bias_of``, ``learn_of`` and ``shaping_of``: the dispatch by advisor
     index ``i`` to advisor i's method kernels (``bias_<i>``, ``learn_<i>``, ``shaping_<i>``),
     each given its signal and potential (``signal_<i>``, ``potential_<i>``), for ``n``
-    advisors."""
-    lines = ['@njit(inline="always")', "def bias_of(i, state, idx, ctx, adv, qs):"]
+    advisors. With ``table`` each takes the advisors' table first (``bias_of(table, i, ...)``,
+    as :mod:`advice.kernels` calls it; the generic step finds its kernels there), unused here."""
+    first = "table, " if table else ""
+    lines = ['@njit(inline="always")', f"def bias_of({first}i, state, idx, ctx, adv, qs):"]
     for i in range(n):
         lines += [f"    {'if' if i == 0 else 'elif'} i == {i}:",
                   f"        bias_{i}(state, idx, ctx, adv, signal_{i}, potential_{i}, qs)"]
-    lines += ["", "", '@njit(inline="always")', "def learn_of(i, tr, ctx, adv):"]
+    lines += ["", "", '@njit(inline="always")', f"def learn_of({first}i, tr, ctx, adv):"]
     for i in range(n):
         lines += [f"    if i == {i}:",
                   f"        return learn_{i}(tr, ctx, adv, signal_{i}, potential_{i})"]
     lines += ["    return 0.0", "", "", '@njit(inline="always")',
-              "def shaping_of(i, tr, phi_before, ctx, adv):"]
+              f"def shaping_of({first}i, tr, phi_before, ctx, adv):"]
     for i in range(n):
         lines += [f"    if i == {i}:",
                   f"        return shaping_{i}(tr, phi_before, ctx, adv, signal_{i}, "
@@ -281,7 +284,7 @@ def _source_text(key: str, slots: list[Slot], has_env: bool, labels: list[str], 
         "# feat_index and feat_covers; env_step and env_reset.",
         "",
         "",
-        *dispatch_source(len(slots)),
+        *dispatch_source(len(slots), table=True),
         *combine_source(unit_weights),
         "",
     ]
@@ -341,7 +344,7 @@ def inlined(kernel: Dispatcher) -> Dispatcher:
 
 
 _MODULES: dict[str, types.ModuleType] = {}
-_LOCK = threading.Lock()
+_LOCK = threading.RLock()
 _WARNED: list[bool] = []
 
 
@@ -416,15 +419,27 @@ def load_step(
     for name in methods + list(inline):  # inlined into the step (kernels.py)
         kernels[name] = inlined(kernels[name])
     key = digest.hexdigest()
-    name = PREFIX + key[:32]
+    labels = [f"advisor {i}: {s.label}" for i, s in enumerate(slots) if s.label]
+    return load_module(PREFIX + key[:32], lambda cache: source(key, labels, cache), kernels,
+                       in_memory)
+
+
+def load_module(name: str, source: Callable[[bool], str], kernels: dict[str, Any],
+                in_memory: str = "compiling in memory") -> types.ModuleType:
+    """The generated module ``name`` of text ``source(cache)``, with ``kernels`` as its
+    globals, loaded once per process.
+
+    Written to the cache folder and compiled with numba's cache (``cache=True`` in the text);
+    if the folder cannot be written, compiled in memory (``cache=False``) with one
+    :class:`CacheWarning` saying ``in_memory``.
+    """
     with _LOCK:
         module = _MODULES.get(name)
         if module is not None:
             return module
-        labels = [f"advisor {i}: {s.label}" for i, s in enumerate(slots) if s.label]
         folder = cache_dir()
         try:
-            path = write_module(folder, name, source(key, labels, True))
+            path = write_module(folder, name, source(True))
         except OSError as exc:
             if not _WARNED:
                 _WARNED.append(True)
@@ -435,7 +450,7 @@ def load_step(
                     CacheWarning,
                     stacklevel=4,
                 )
-            module = in_memory_module(name, source(key, labels, False), kernels)
+            module = in_memory_module(name, source(False), kernels)
         else:
             spec = importlib.util.spec_from_file_location(name, path)
             module = importlib.util.module_from_spec(spec)

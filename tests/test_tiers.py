@@ -1,0 +1,143 @@
+"""The two tiers of compiled code give the same results, bit for bit, and auto swaps them.
+
+One rich configuration (two advisors of different methods, a weight schedule that is not the
+constant 1, diagnostics, Q's and Φ's traces) runs through the generic step and the specialised
+step from the same seeds; Q, every Φ, α and every record of the log must be equal byte for
+byte. ``auto`` is then made to start on the generic step and to swap to the specialised one
+after the first chunk: the same bytes again, and its ``tier_log`` says where it swapped.
+"""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import drive_gymnasium_grid
+
+from advice import Advisor, SarsaAgent, StepSize, Weight, generic_step, one_hot, tiers
+from envs import GridWorldEnv
+
+SIZE = 5
+
+
+def rich_agent(jit, **kw):
+    advisors = [
+        Advisor("dynamic-pb-vf", signal="grid/right-down-v0", c=1.0, beta=0.2, lam=0.5,
+                weight=Weight.linear(1.0, 0.25, 6)),
+        Advisor("static-pb", potential="grid/x-plus-y-v0", c=0.5),
+    ]
+    return SarsaAgent(
+        4, one_hot((SIZE, SIZE)), advisors, runs=3, gamma=0.95, epsilon=0.1, lam=0.3,
+        alpha=StepSize(0.2, 0.99), seed=5, threads=1, diagnostics=True, jit=jit, **kw,
+    )
+
+
+def _records(agent, log):
+    arrays = [agent.q, agent.phi, agent.alpha, agent._traces.episode, log.steps, log.returns,
+              log.shaping, log.opinions, log.followed]
+    return [np.ascontiguousarray(a).tobytes() for a in arrays]
+
+
+ENV = GridWorldEnv(size=SIZE, max_steps=300)
+
+
+def test_generic_and_specialised_steps_give_the_same_bytes():
+    runs = {}
+    for jit in ("generic", "specialised"):
+        agent = rich_agent(jit)
+        log = agent.run(ENV, 12, progress=False)
+        assert agent.tier_log == [(0, jit)]
+        runs[jit] = _records(agent, log)
+    assert runs["generic"] == runs["specialised"]
+
+
+def test_auto_swaps_to_the_specialised_step_between_chunks_and_nothing_changes(monkeypatch):
+    reference = rich_agent("generic")
+    expected = _records(reference, reference.run(ENV, 12, progress=False))
+
+    agent = rich_agent("auto")
+    monkeypatch.setattr(agent, "_tier", lambda ek=None: "generic")  # as if not yet compiled
+    agent.promote_after = 0.0  # any work ahead is worth the specialised step
+    agent._wait_for_promotion = True  # swap at the next chunk, whatever the machine's speed
+    log = agent.run(ENV, 12, progress=False)
+    assert [tier for _, tier in agent.tier_log] == ["generic", "specialised"]
+    assert 0 < agent.tier_log[1][0] < 12
+    assert _records(agent, log) == expected
+
+
+def test_python_api_through_the_generic_step_equals_the_specialised_loop():
+    """act/learn on the Gymnasium vector env through the generic step, the compiled loop
+    through the specialised one: the same runs (the step is one implementation)."""
+    runs, episodes, max_steps = 3, 5, 300
+    loop = rich_agent("specialised")
+    log = loop.run(GridWorldEnv(size=SIZE, max_steps=max_steps), episodes, progress=False)
+    api = rich_agent("generic")
+    steps = drive_gymnasium_grid(api, runs, episodes, SIZE, max_steps)
+    assert api._api_tier == "generic"
+    np.testing.assert_array_equal(steps, log.steps)
+    for a, b in ((api.q, loop.q), (api.phi, loop.phi), (api.alpha, loop.alpha)):
+        assert a.tobytes() == b.tobytes()
+
+
+def test_the_generic_step_serves_at_most_max_advisors():
+    many = [Advisor("non-pb-advice", signal="grid/right-v0")] * (generic_step.MAX_ADVISORS + 1)
+    with pytest.raises(ValueError, match="generic step serves 1 to 8 advisors"):
+        SarsaAgent(4, one_hot((SIZE, SIZE)), many, jit="generic")
+    auto = SarsaAgent(4, one_hot((SIZE, SIZE)), many, jit="auto")
+    assert auto._tier() == "specialised"
+
+
+def test_bad_jit_values_name_where_they_came_from(monkeypatch):
+    with pytest.raises(ValueError, match=r"jit must be one of auto, generic, specialised; got"):
+        SarsaAgent(4, one_hot((SIZE, SIZE)), jit="fast")
+    monkeypatch.setenv("ADVICE_JIT", "quick")
+    with pytest.raises(ValueError, match=r"ADVICE_JIT must be one of .*; got 'quick'"):
+        tiers.jit_choice(None)
+    monkeypatch.setenv("ADVICE_JIT", "specialised")
+    assert SarsaAgent(4, one_hot((SIZE, SIZE))).jit == "specialised"
+
+
+SCRIPT = """
+import json, sys
+from numba import njit
+from advice import AdviceSignal, Advisor, SarsaAgent, one_hot, signals
+from envs import GridWorldEnv
+
+@njit
+def up_kernel(state, action, next_state, params):
+    return VALUE if action == 0 else 0.0
+
+class Up(AdviceSignal):
+    kernel = staticmethod(up_kernel)
+
+agent = SarsaAgent(4, one_hot((5, 5)), [Advisor("dynamic-pb-vf", signal=Up(), c=0.5)],
+                   runs=2, seed=1, threads=1, jit="generic")
+log = agent.run(GridWorldEnv(size=5, max_steps=100), 3, progress=False)
+loop = agent._generic(GridWorldEnv(size=5).kernel())._module.run_episodes
+print(json.dumps({"hits": sum(loop.stats.cache_hits.values()),
+                  "misses": sum(loop.stats.cache_misses.values()),
+                  "shaping": float(log.shaping.sum())}))
+"""
+
+
+def _fresh_process(tmp_path, value):
+    import json
+
+    script = tmp_path / f"run_{value.replace('.', '_')}.py"
+    script.write_text(SCRIPT.replace("VALUE", value))
+    env = dict(os.environ, ADVICE_CACHE_DIR=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          env=env, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_a_new_signal_reuses_the_generic_loop_compiled_by_another_process(tmp_path):
+    """The loop is compiled once per machine: a second process with a signal it has never met
+    loads the loop from numba's cache (a hit, no miss) and still sees its own signal."""
+    first = _fresh_process(tmp_path, "1.0")
+    assert first["misses"] == 1 and first["hits"] == 0
+    second = _fresh_process(tmp_path, "3.0")
+    assert second["hits"] == 1 and second["misses"] == 0
+    assert second["shaping"] != first["shaping"]
