@@ -42,17 +42,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from numba import typeof, types
+from numba.core import cgutils
 from numba.core.errors import NumbaExperimentalFeatureWarning
+from numba.extending import intrinsic
 
 from advice import step_cache
-from advice.protocol import AdvisorTable, AdvisorView, Context, Transition
+from advice.protocol import AdvisorView, Context, Transition
 
 __all__ = [
-    "MAX_ADVISORS", "ROLES", "PluginKernels", "GenericTable", "GenericStep", "first_class",
-    "generic_module", "role_signature", "supports",
+    "MAX_ADVISORS", "ROLES", "ADVISOR_ROLES", "CALLS", "GenericTable", "GenericStep",
+    "kernel_address", "generic_module", "role_signature", "supports",
 ]
 
-FORMAT = "advice-generic-v1"  # bump when the generated sources' shape changes
+FORMAT = "advice-generic-v2"  # bump when the generated sources' shape changes
 LOOP_PREFIX = "advice_generic_"
 FN_PREFIX = "advice_fn_"
 MAX_ADVISORS = 8  #: Advisors one generic step serves (its kernel tuples are padded to this).
@@ -62,20 +64,13 @@ MAX_ADVISORS = 8  #: Advisors one generic step serves (its kernel tuples are pad
 warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
 
 
-class PluginKernels(NamedTuple):
-    """The plugins' kernels as first-class functions, one entry per advisor (padded)."""
-
-    bias: tuple  #: Each advisor's method ``bias`` kernel.
-    learn: tuple  #: Each advisor's method ``learn`` kernel.
-    shaping: tuple  #: Each advisor's method ``shaping`` kernel.
-    signal: tuple  #: Each advisor's signal kernel.
-    potential: tuple  #: Each advisor's potential kernel.
-    rule_shaping: Any  #: The combination rule's ``shaping`` kernel.
-    rule_bias: Any  #: The combination rule's ``bias`` kernel.
+#: Rows of :attr:`GenericTable.kernels`: the advisors' kernels by role.
+ADVISOR_ROLES = ("bias", "learn", "shaping", "signal", "potential")
 
 
 class GenericTable(NamedTuple):
-    """:class:`advice.protocol.AdvisorTable`'s fields, the kernels and the diagnostics flag."""
+    """:class:`advice.protocol.AdvisorTable`'s fields, the kernels' addresses and the
+    combination rule: what the generic step reads of the advisors."""
 
     c: np.ndarray
     beta: np.ndarray
@@ -88,8 +83,9 @@ class GenericTable(NamedTuple):
     weight_kind: np.ndarray
     weight_params: np.ndarray
     rule_params: np.ndarray
-    kernels: PluginKernels  #: The plugins' first-class kernels.
-    diagnostics: bool  #: Count the advisors' preferences (``kernels.count_follow``).
+    kernels: np.ndarray  #: int64 (5, MAX_ADVISORS): advisor i's kernel of each ADVISOR_ROLES.
+    rule: np.ndarray  #: int64 (2,): the combination rule's shaping and bias kernels.
+    rule_is_sum: bool  #: The rule is ``sum``, whose kernels the step has compiled in.
 
 
 # -- the roles' signatures ---------------------------------------------------------------------
@@ -128,6 +124,78 @@ ROLES = {
     "feat_covers": types.boolean(_I1, types.int64),
 }
 _FN = {role: types.FunctionType(sig) for role, sig in ROLES.items()}
+#: Where a role's arguments are other kernels (by address): the method kernels' signal and
+#: potential.
+_KERNEL_ARGS = {"bias": {4: "signal", 5: "potential"}, "learn": {3: "signal", 4: "potential"},
+                "shaping": {4: "signal", 5: "potential"}}
+#: Each role's signature as the compiled function has it: kernel arguments as int64 addresses.
+_COMPILED = {
+    role: sig.return_type(*[types.int64 if k in _KERNEL_ARGS.get(role, {}) else t
+                            for k, t in enumerate(sig.args)])
+    for role, sig in ROLES.items()
+}
+
+
+def _caller(role: str):
+    """An intrinsic ``call(address, args)``: the compiled kernel of ``role`` at ``address``
+    (numba's own calling convention), called with the tuple ``args``.
+
+    Leaner than a call of a first-class function value, whose every call site also compiles
+    a fallback through the Python object: the loop holds plain int64 addresses.
+    """
+    sig = _COMPILED[role]
+
+    @intrinsic
+    def call(typingctx, address, args):
+        if not isinstance(args, types.BaseTuple) or len(args) != len(sig.args):
+            return None
+
+        def codegen(context, builder, signature, llargs):
+            tup = llargs[1]
+            values = [
+                context.cast(builder, builder.extract_value(tup, k), have, want)
+                for k, (have, want) in enumerate(zip(signature.args[1], sig.args, strict=True))
+            ]
+            fnty = context.call_conv.get_function_type(sig.return_type, sig.args)
+            pointer = builder.inttoptr(llargs[0], fnty.as_pointer())
+            status, result = context.call_conv.call_function(
+                builder, pointer, sig.return_type, sig.args, values)
+            with cgutils.if_unlikely(builder, status.is_error):
+                context.call_conv.return_status_propagate(builder, status)
+            if sig.return_type == types.none:
+                return context.get_dummy_value()
+            return result
+
+        return sig.return_type(address, args), codegen
+
+    call.__name__ = f"call_{role}"
+    return call
+
+
+def _function_at(role: str):
+    """An intrinsic ``function_at(address)``: the first-class function value of ``role``'s
+    kernel compiled at ``address`` (what a method kernel calls its signal through)."""
+    fn_type = _FN[role]
+
+    @intrinsic
+    def function_at(typingctx, address):
+        def codegen(context, builder, signature, args):
+            value = cgutils.create_struct_proxy(fn_type)(context, builder)
+            null = context.get_constant_null(types.voidptr)
+            value.c_addr = null
+            value.py_addr = null
+            value.jit_addr = builder.inttoptr(args[0], context.get_value_type(types.voidptr))
+            return value._getvalue()
+
+        return fn_type(types.int64), codegen
+
+    function_at.__name__ = f"{role}_at"
+    return function_at
+
+
+#: ``call_<role>(address, args)`` for the loop, ``<role>_at(address)`` for function values.
+CALLS = {f"call_{role}": _caller(role) for role in ROLES}
+CALLS.update({f"{role}_at": _function_at(role) for role in ROLES})
 
 
 def role_signature(role: str):
@@ -135,37 +203,40 @@ def role_signature(role: str):
     return ROLES[role]
 
 
-# -- one kernel as a first-class function ------------------------------------------------------
-_FIRST_CLASS: dict[tuple[int, str], tuple[Any, Any]] = {}
+# -- one kernel, compiled on its own ------------------------------------------------------------
+_COMPILED_KERNELS: dict[tuple[int, str], tuple[Any, int]] = {}
 _LOCK = threading.RLock()
 
 
-def first_class(kernel: Any, role: str) -> Any:
-    """``kernel`` compiled on its own with the signature of ``role``, as a cached function.
+def kernel_address(kernel: Any, role: str) -> int:
+    """The address of ``kernel`` compiled on its own for ``role`` (numba's calling convention).
 
     The compiled function is a generated one-line wrapper that calls ``kernel`` (inlined into
-    it when the kernel is ``inline="always"``), kept in the step cache under a name hashed from
-    the kernel's fingerprint, the role and the library: a kernel met before, by any process on
-    this machine, is loaded, not compiled.
+    it when the kernel is ``inline="always"``; a method's signal and potential reach it as
+    addresses and are called as first-class functions), kept in the step cache under a name
+    hashed from the kernel's fingerprint, the role and the library: a kernel met before, by any
+    process on this machine, is loaded, not compiled.
     """
-    known = _FIRST_CLASS.get((id(kernel), role))
+    known = _COMPILED_KERNELS.get((id(kernel), role))
     if known is not None and known[0] is kernel:
         return known[1]
-    sig = ROLES[role]
+    sig = _COMPILED[role]
     digest = hashlib.sha256(f"{FORMAT}\n{role}\n{sig}\n".encode())
     digest.update(step_cache.library_fingerprint().encode())
     digest.update(step_cache.kernel_fingerprint(kernel).encode())
     key = digest.hexdigest()
     name = FN_PREFIX + key[:32]
-    n = len(sig.args)
-    args = ", ".join(f"a{k}" for k in range(n))
+    params = [f"a{k}" for k in range(len(sig.args))]
+    args = list(params)
+    for k, kind in _KERNEL_ARGS.get(role, {}).items():
+        args[k] = f"{kind}_at(a{k})"
     func = getattr(kernel, "py_func", kernel)
     where = f"{getattr(func, '__module__', '?')}.{getattr(func, '__qualname__', '?')}"
 
     def source(cache: bool) -> str:
         return "\n".join([
-            '"""Generated by potential-advice: one kernel as a first-class function (the',
-            "generic step, advice.generic_step).",
+            '"""Generated by potential-advice: one kernel compiled on its own (the generic',
+            "step, advice.generic_step).",
             "",
             "Do not edit. The file is named after a hash of the kernel's source and of all it",
             "reaches, so a change to the kernel makes a new file.",
@@ -179,16 +250,19 @@ def first_class(kernel: Any, role: str) -> Any:
             "",
             "",
             f"@njit(signature, cache={cache})",
-            f"def fn({args}):",
-            f"    return kernel({args})",
+            f"def fn({', '.join(params)}):",
+            f"    return kernel({', '.join(args)})",
             "",
         ])
 
-    module = step_cache.load_module(name, source, {"kernel": kernel, "signature": sig},
-                                    "compiling the kernel in memory")
+    scope = {"kernel": kernel, "signature": sig, **CALLS}
+    module = step_cache.load_module(name, source, scope, "compiling the kernel in memory")
+    from numba.experimental.function_type import _get_jit_address
+
+    address = _get_jit_address(module.fn, sig)
     with _LOCK:
-        _FIRST_CLASS[(id(kernel), role)] = (kernel, module.fn)
-    return module.fn
+        _COMPILED_KERNELS[(id(kernel), role)] = (kernel, address, module.fn)
+    return address
 
 
 # -- the generic loop ----------------------------------------------------------------------------
@@ -198,6 +272,9 @@ _ENTRIES = {
     "act_batch": (("feat_index", "feat_covers"), False),
     "learn_batch": (("feat_index", "feat_covers"), False),
 }
+#: The suffix of an entry point compiled with the diagnostics' counts (each entry has one
+#: without them and one with them, compiled when first needed).
+DIAGNOSTICS = "_diagnostics"
 _STEP_KERNELS = ("bias_of", "learn_of", "shaping_of", "combine_shaping", "combine_bias",
                  "follow_of")
 
@@ -205,46 +282,50 @@ _STEP_KERNELS = ("bias_of", "learn_of", "shaping_of", "combine_shaping", "combin
 def _loop_source(key: str, cache: bool) -> str:
     from advice import kernels
 
+    row = {role: k for k, role in enumerate(ADVISOR_ROLES)}
     lines = [
         *step_cache.header_source(f"the generic learning step ({FORMAT})", key, [],
                                   "from advice import kernels"),
-        "# The plugins' kernels are first-class functions in the advisors' table",
-        "# (advice.generic_step.GenericTable): one compiled step for every set of plugins.",
+        "# The plugins' kernels are addresses in the advisors' table",
+        "# (advice.generic_step.GenericTable), called by call_<role>: one compiled step for",
+        "# every set of plugins.",
         "",
         "",
         '@njit(inline="always")',
         "def bias_of(table, i, state, idx, ctx, adv, qs):",
         "    k = table.kernels",
-        "    k.bias[i](state, idx, ctx, adv, k.signal[i], k.potential[i], qs)",
+        f"    call_bias(k[{row['bias']}, i], (state, idx, ctx, adv, k[{row['signal']}, i], "
+        f"k[{row['potential']}, i], qs))",
         "",
         "",
         '@njit(inline="always")',
         "def learn_of(table, i, tr, ctx, adv):",
         "    k = table.kernels",
-        "    return k.learn[i](tr, ctx, adv, k.signal[i], k.potential[i])",
+        f"    return call_learn(k[{row['learn']}, i], (tr, ctx, adv, k[{row['signal']}, i], "
+        f"k[{row['potential']}, i]))",
         "",
         "",
         '@njit(inline="always")',
         "def shaping_of(table, i, tr, phi_before, ctx, adv):",
         "    k = table.kernels",
-        "    return k.shaping[i](tr, phi_before, ctx, adv, k.signal[i], k.potential[i])",
+        f"    return call_shaping(k[{row['shaping']}, i], (tr, phi_before, ctx, adv, "
+        f"k[{row['signal']}, i], k[{row['potential']}, i]))",
         "",
         "",
         '@njit(inline="always")',
         "def combine_bias(table, w, i):",
-        "    return w * table.kernels.rule_bias(i, table.rule_params)  # k_i = w_i(e) θ_i",
+        "    # k_i = w_i(e) θ_i; the sum rule's kernel compiled in, any other called",
+        "    if table.rule_is_sum:",
+        "        return w * sum_bias(i, table.rule_params)",
+        "    return w * call_rule_bias(table.rule[1], (i, table.rule_params))",
         "",
         "",
         '@njit(inline="always")',
         "def combine_shaping(table, total, i, w, f):",
         "    f_i = w * f  # f_i = w_i(e) F_i",
-        "    return f_i, table.kernels.rule_shaping(total, i, f_i, table.rule_params)",
-        "",
-        "",
-        '@njit(inline="always")',
-        "def follow_of(bias_of, state, idx, phi, phi0, adv, tr, ctx, action, qb):",
-        "    if adv.diagnostics:  # the per-advisor counts, only with diagnostics",
-        "        kernels.count_follow(bias_of, state, idx, phi, phi0, adv, tr, ctx, action, qb)",
+        "    if table.rule_is_sum:",
+        "        return f_i, sum_shaping(total, i, f_i, table.rule_params)",
+        "    return f_i, call_rule_shaping(table.rule[0], (total, i, f_i, table.rule_params))",
         "",
     ]
     for entry, (given, nogil) in _ENTRIES.items():
@@ -259,24 +340,30 @@ def _loop_source(key: str, cache: bool) -> str:
             )
         rest = params[len(kernel_params):]
         options = f"cache={cache}, nogil=True" if nogil else f"cache={cache}"
-        lines += [
-            "",
-            f"@njit({options})",
-            f"def {entry}({', '.join(list(given) + rest)}):",
-            f"    kernels.{entry}(",
-            f"        {', '.join(kernel_params)},",
-            f"        {', '.join(rest)},",
-            "    )",
-            "",
-        ]
+        for suffix, follow in (("", "kernels.no_follow"), (DIAGNOSTICS, "kernels.count_follow")):
+            call = [f"{p}_at({p})" if p in given else follow if p == "follow_of" else p
+                    for p in kernel_params]
+            lines += [
+                "",
+                f"@njit({options})",
+                f"def {entry}{suffix}({', '.join(list(given) + rest)}):",
+                f"    kernels.{entry}(",
+                f"        {', '.join(call)},",
+                f"        {', '.join(rest)},",
+                "    )",
+                "",
+            ]
     return "\n".join(lines)
 
 
 def generic_module():
     """The generated module of the generic step's entry points (loaded once per process)."""
     key = hashlib.sha256(f"{FORMAT}\n{step_cache.library_fingerprint()}".encode()).hexdigest()
+    from advice.combinations import SUM
+
+    scope = dict(CALLS, sum_shaping=SUM.shaping, sum_bias=SUM.bias)
     return step_cache.load_module(
-        LOOP_PREFIX + key[:32], lambda cache: _loop_source(key, cache), {},
+        LOOP_PREFIX + key[:32], lambda cache: _loop_source(key, cache), scope,
         "compiling the generic step in memory",
     )
 
@@ -290,37 +377,6 @@ def _padded(values: tuple | list, n: int = MAX_ADVISORS) -> tuple:
     """``values`` with its last entry repeated up to ``n`` entries (never read past len)."""
     values = tuple(values)
     return values + (values[-1],) * (n - len(values))
-
-
-class _Address:
-    """A first-class function value for numba: its address, resolved once.
-
-    numba would otherwise look a dispatcher's address up on every call from Python (once per
-    kernel, 40-odd per call of the step); this keeps the dispatcher alive and hands numba the
-    address (``numba.core.types.WrapperAddressProtocol``).
-    """
-
-    __slots__ = ("dispatcher", "sig", "address")
-
-    def __init__(self, dispatcher, sig):
-        from numba.experimental.function_type import _get_wrapper_address
-
-        self.dispatcher = dispatcher
-        self.sig = sig
-        self.address = _get_wrapper_address(dispatcher, sig)
-
-    def __wrapper_address__(self) -> int:
-        return self.address
-
-    def signature(self):
-        return self.sig
-
-
-types.WrapperAddressProtocol.register(_Address)
-
-
-def _value(kernel: Any, role: str) -> _Address:
-    return _Address(first_class(kernel, role), ROLES[role])
 
 
 class GenericStep:
@@ -348,29 +404,32 @@ class GenericStep:
                 f"the generic step serves 1 to {MAX_ADVISORS} advisors; got {len(slots)} "
                 "(use the specialised step: jit='specialised')"
             )
-        kernels = PluginKernels(
-            bias=_padded([_value(s.bias, "bias") for s in slots]),
-            learn=_padded([_value(s.learn, "learn") for s in slots]),
-            shaping=_padded([_value(s.shaping, "shaping") for s in slots]),
-            signal=_padded([_value(s.signal, "signal") for s in slots]),
-            potential=_padded([_value(s.potential, "potential") for s in slots]),
-            rule_shaping=_value(rule[0], "rule_shaping"),
-            rule_bias=_value(rule[1], "rule_bias"),
-        )
+        kernels = np.array([_padded([kernel_address(getattr(s, role), role) for s in slots])
+                            for role in ADVISOR_ROLES], dtype=np.int64)
+        rule_kernels = np.array([kernel_address(rule[0], "rule_shaping"),
+                                 kernel_address(rule[1], "rule_bias")], dtype=np.int64)
         fields = table._asdict()
         for name in ("params", "signal_params", "potential_params"):
             fields[name] = _padded(fields[name])
-        self.table = GenericTable(**fields, kernels=kernels, diagnostics=bool(diagnostics))
-        self._table_type = _table_type(self.table)
+        from advice.combinations import SUM
+
+        is_sum = rule[0] is SUM.shaping and rule[1] is SUM.bias
+        self.table = GenericTable(**fields, kernels=kernels, rule=rule_kernels,
+                                  rule_is_sum=is_sum)
+        self._suffix = DIAGNOSTICS if diagnostics else ""
         self._given = {
-            "feat_index": _value(feat_index, "feat_index"),
-            "feat_covers": _value(feat_covers, "feat_covers"),
+            "feat_index": kernel_address(feat_index, "feat_index"),
+            "feat_covers": kernel_address(feat_covers, "feat_covers"),
         }
         if env_step is not None:
-            self._given["env_step"] = _value(env_step, "env_step")
-            self._given["env_reset"] = _value(env_reset, "env_reset")
+            self._given["env_step"] = kernel_address(env_step, "env_step")
+            self._given["env_reset"] = kernel_address(env_reset, "env_reset")
         self._module = generic_module()
         self._entries: dict[str, Any] = {}
+
+    def ready(self, entry: str) -> bool:
+        """Whether ``entry`` is compiled for this step's arguments."""
+        return entry in self._entries
 
     def _call(self, entry: str, args: tuple) -> None:
         from advice import kernels
@@ -379,21 +438,16 @@ class GenericStep:
         params = [p for p in inspect.signature(getattr(kernels, entry).py_func).parameters
                   if p not in given and p not in _STEP_KERNELS]
         at = params.index("adv")
-        args = args[:at] + (self.table,) + args[at + 1:]
-        full = tuple(self._given[g] for g in given) + args
+        full = (tuple(self._given[g] for g in given) + args[:at] + (self.table,)
+                + args[at + 1:])
         point = self._entries.get(entry)
         if point is None:
-            sig = tuple(_FN[g] for g in given) + tuple(
-                self._table_type if k == at else typeof(a) for k, a in enumerate(args))
-            dispatcher = getattr(self._module, entry)
+            dispatcher = getattr(self._module, entry + self._suffix)
+            signature = tuple(typeof(a) for a in full)
             with _LOCK:
-                dispatcher.compile(sig)
-            point = self._entries[entry] = dispatcher.overloads[sig].entry_point
+                dispatcher.compile(signature)
+            point = self._entries[entry] = dispatcher.overloads[signature].entry_point
         point(*full)
-
-    def ready(self, entry: str) -> bool:
-        """Whether ``entry`` is compiled for this step's arguments."""
-        return entry in self._entries
 
     def run_episodes(self, *args) -> None:
         """:func:`advice.kernels.run_episodes` through the generic step."""
@@ -406,14 +460,3 @@ class GenericStep:
     def learn_batch(self, *args) -> None:
         """:func:`advice.kernels.learn_batch` through the generic step."""
         self._call("learn_batch", args)
-
-
-def _table_type(table: GenericTable):
-    """The numba type of a :class:`GenericTable` (its kernels typed as first-class functions)."""
-    kernels = table.kernels
-    kernel_types = [types.UniTuple(_FN[role], MAX_ADVISORS)
-                    for role in ("bias", "learn", "shaping", "signal", "potential")]
-    kernel_types += [_FN["rule_shaping"], _FN["rule_bias"]]
-    kernels_type = types.NamedTuple(kernel_types, type(kernels))
-    fields = [typeof(getattr(table, name)) for name in AdvisorTable._fields]
-    return types.NamedTuple(fields + [kernels_type, types.boolean], GenericTable)

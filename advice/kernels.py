@@ -187,9 +187,14 @@ def count_follow(bias_of, state, idx, phi, phi0, adv, tr, ctx, action, qb):
 
 
 @njit(inline="always")
-def first_action(bias_of, combine_bias, state, idx, q, phi, phi0, adv, constants, rng, qs, qb, tr):
+def first_action(bias_of, combine_bias, follow_of, state, idx, q, phi, phi0, adv, constants, rng,
+                 qs, qb, tr):
     """The action of one run in the first state of an episode (traces, memory and the
-    diagnostics' counts start at 0; the advisors' weights w_i(e) are read for the episode)."""
+    diagnostics' counts start at 0; the advisors' weights w_i(e) are read for the episode).
+
+    ``follow_of`` counts the advisors' preferences (:func:`count_follow`, with diagnostics)
+    or does nothing (:func:`no_follow`), as in :func:`transition`.
+    """
     reset_traces(tr.q_trace, tr.q_list, tr.q_count)
     for i in range(adv.c.shape[0]):
         tr.weight[i] = _weight(adv, i, tr.episode[0])  # w_i(e) for this episode
@@ -202,7 +207,7 @@ def first_action(bias_of, combine_bias, state, idx, q, phi, phi0, adv, constants
     a = _select(qs, epsilon_at(constants, tr.episode[0]), rng)
     if constants.diagnostics:
         tr.follow[:, :] = 0.0
-        count_follow(bias_of, state, idx, phi, phi0, adv, tr, ctx, a, qb)
+        follow_of(bias_of, state, idx, phi, phi0, adv, tr, ctx, a, qb)
     return a
 
 
@@ -376,8 +381,8 @@ def run_episodes(
                 status[r] = NOT_COVERED
                 break
             a = first_action(
-                bias_of, combine_bias, s, idx, q_r, phi_r, phi0_r, adv, constants, rng_r, qs, qb,
-                tr,
+                bias_of, combine_bias, follow_of, s, idx, q_r, phi_r, phi0_r, adv, constants,
+                rng_r, qs, qb, tr,
             )
             steps = 0
             ret = 0.0
@@ -428,9 +433,8 @@ def run_episodes(
 
 @njit(inline="always")
 def act_batch(
-    feat_index, feat_covers, bias_of, combine_bias, states, active, idx, q, phi, phi0, adv,
-    constants, rng,
-    actions, feat_params, traces, status,
+    feat_index, feat_covers, bias_of, combine_bias, follow_of, states, active, idx, q, phi, phi0,
+    adv, constants, rng, actions, feat_params, traces, status,
 ):
     """First actions of the ``active`` runs (``states`` (R, d)); writes ``actions`` (R,).
 
@@ -451,8 +455,8 @@ def act_batch(
         if bad or not active[r]:
             continue
         actions[r] = first_action(
-            bias_of, combine_bias, states[r], idx[r], q[r], phi[r], phi0[r], adv, constants,
-            rng[r], qs, qb, _run_traces(traces, r),
+            bias_of, combine_bias, follow_of, states[r], idx[r], q[r], phi[r], phi0[r], adv,
+            constants, rng[r], qs, qb, _run_traces(traces, r),
         )
     keep_alive(scratch)
 

@@ -59,7 +59,7 @@ __all__ = [
     "load_module",
 ]
 
-FORMAT = "advice-step-v3"  # bump when the generated source's shape changes
+FORMAT = "advice-step-v4"  # bump when the generated source's shape changes
 PREFIX = "advice_step_"
 
 
@@ -288,7 +288,8 @@ def _source_text(key: str, slots: list[Slot], has_env: bool, labels: list[str], 
         *combine_source(unit_weights),
         "",
     ]
-    entries = [("act_batch", ("feat_index", "feat_covers", "bias_of", "combine_bias"), False),
+    entries = [("act_batch", ("feat_index", "feat_covers", "bias_of", "combine_bias",
+                              "follow_of"), False),
                ("learn_batch", ("feat_index", "feat_covers", "bias_of", "learn_of",
                                 "shaping_of", "combine_shaping", "combine_bias", "follow_of"),
                 False)]

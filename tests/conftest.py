@@ -1,6 +1,13 @@
-"""Shared fixtures: the example plugin package, installed offline as a user would install it."""
+"""Shared fixtures: the example plugin package, installed offline as a user would install it.
+
+The suite runs the generic step (``ADVICE_JIT=generic``, inherited by the processes the tests
+start): it is compiled once and serves every set of plugins, so the suite does not compile a
+specialised step per set. The specialised step keeps its own tests (``test_tiers``,
+``test_step_cache``), which ask for it by name.
+"""
 
 import importlib
+import os
 import shutil
 import subprocess
 import sys
@@ -14,6 +21,8 @@ import pytest
 import envs  # noqa: F401 - registers the environments
 from advice import methods, potentials, signals
 from advice.registry import PluginWarning
+
+os.environ.setdefault("ADVICE_JIT", "generic")
 
 PLUGIN_SRC = Path(__file__).parent / "example_plugin"
 DIST = "example-advice-plugin"

@@ -44,7 +44,7 @@ import myplug
 from advice import Advisor, SarsaAgent, one_hot
 from envs import GridWorldEnv
 agent = SarsaAgent(4, one_hot((4, 4)), [Advisor("non-pb-advice", signal=myplug.Plug())],
-                   runs=2, seed=3, threads=1)
+                   runs=2, seed=3, threads=1, jit="specialised")
 env = GridWorldEnv(size=4, max_steps=50)
 log = agent.run(env, 3, progress=False)
 stats = agent.specialised_step(env).run_episodes.stats
@@ -111,7 +111,7 @@ def test_two_processes_compiling_the_same_step_at_once_both_succeed(tmp_path):
 
 def _agent():
     return SarsaAgent(4, one_hot((4, 4)), [Advisor("dynamic-pb-vf", signal="grid/down-v0")],
-                      runs=2, seed=1, threads=1)
+                      runs=2, seed=1, threads=1, jit="specialised")
 
 
 def test_an_unusable_cache_folder_compiles_in_memory_with_one_warning(tmp_path, monkeypatch):

@@ -164,11 +164,11 @@ def test_unit_weights_step_is_chosen_only_while_every_weight_is_one():
     agent = make_agent(dynamic(), Advisor("non-pb-advice", signal="grid/left-up-v0"))
     env = GridWorldEnv(size=SIZE, max_steps=50)
     unit = agent.specialised_step(env)
-    assert "return rule_bias(i, params)" in open(unit.__file__).read()
+    assert "return rule_bias(i, table.rule_params)" in open(unit.__file__).read()
     agent.set_weight(1, 0.5)
     general = agent.specialised_step(env)
     assert general is not unit
-    assert "return w * rule_bias(i, params)" in open(general.__file__).read()
+    assert "return w * rule_bias(i, table.rule_params)" in open(general.__file__).read()
     agent.set_weight(1, 1.0)
     assert agent.specialised_step(env) is unit
     agent.set_weight(0, Weight.linear(1.0, 1.0, 3))  # w = 1 throughout, but not a constant
@@ -183,7 +183,7 @@ def test_unit_weights_step_gives_the_general_steps_results_bit_for_bit():
         agent = SarsaAgent(
             4, one_hot((5, 5)), [dynamic(weight=weight), Advisor("static-pb", potential=
                                                                  "grid/x-plus-y-v0")],
-            runs=3, gamma=GAMMA, epsilon=0.1, seed=7,
+            runs=3, gamma=GAMMA, epsilon=0.1, seed=7, jit="specialised",
         )
         log = agent.run(GridWorldEnv(size=5, max_steps=200), 8, progress=False)
         return agent, log
