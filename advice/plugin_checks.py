@@ -9,10 +9,17 @@ advisor's arrays, and must return floats from ``learn`` and ``shaping`` (nothing
 ``bias``), all finite, and use only what it declares: a method that reads the signal or the
 potential without ``needs_signal`` / ``needs_potential``, or changes Φ without
 ``learns_phi``, is refused.
+
+A probe that passed is remembered in the step cache's folder (``checks/``), keyed by the
+fingerprints of every kernel it runs and every value it reads, so a warm process skips it and
+compiles nothing for it; an edited kernel or another input probes again.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -109,6 +116,16 @@ def check_method(agent, k: int, state: np.ndarray) -> None:
     m = adv.method
     if _is_library(m):
         return
+    key = _probe_key(agent, k, state)
+    if _passed(key):  # this very probe passed before, on this machine: nothing to compile
+        return
+    _check_method(agent, k, state)
+    _record(key)
+
+
+def _check_method(agent, k: int, state: np.ndarray) -> None:
+    adv = agent._active_advisors[k]
+    m = adv.method
     who = f"advisor {adv.name!r}: shaping method {m.id!r}"
     real = (adv.signal.kernel, adv.potential.kernel)
     tripwires = (
@@ -134,6 +151,59 @@ def check_method(agent, k: int, state: np.ndarray) -> None:
         raise PluginError(
             f"{who} changes Φ in its learn kernel but does not declare learns_phi=True"
         )
+
+
+# -- the probe's results, kept like the step (warm processes skip a probe that passed) --------
+def _probe_key(agent, k: int, state: np.ndarray) -> str:
+    """A sha256 of everything the probe of advisor ``k``'s method reads: its kernels' and its
+    plugins' fingerprints (:func:`advice.step_cache.kernel_fingerprint`), its declarations,
+    the library and every value of the probe's inputs."""
+    from advice import step_cache
+
+    adv = agent._active_advisors[k]
+    m = adv.method
+    feats, table, t = agent.features, agent._adv, agent._traces
+    digest = hashlib.sha256(f"probe-v1\n{step_cache.library_fingerprint()}\n".encode())
+    for kernel in (m.bias, m.learn, m.shaping, adv.signal.kernel, adv.potential.kernel,
+                   feats.index):
+        digest.update(step_cache.kernel_fingerprint(kernel).encode())
+    digest.update(repr((m.needs_signal, m.needs_potential, m.learns_phi, agent.gamma,
+                        agent.divide, agent.traces, agent.trace_threshold,
+                        float(agent.epsilon), agent.n_actions, feats.n_active)).encode())
+    for array in (state, feats.params, table.c[k:k + 1], table.beta[k:k + 1],
+                  table.gamma_phi[k:k + 1], table.lam[k:k + 1], table.params[k],
+                  table.signal_params[k], table.potential_params[k], agent.phi[0, k],
+                  agent.phi0[0, k], t.phi_trace[0, k], t.phi_list[0, k], t.phi_count[0, k:k + 1],
+                  t.memory[0, k], agent.rng[0]):
+        array = np.ascontiguousarray(array)
+        digest.update(f"{array.dtype}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
+
+
+def _check_file(key: str) -> Path:
+    from advice import step_cache
+
+    return step_cache.cache_dir() / "checks" / f"probe-{key[:40]}"
+
+
+def _passed(key: str) -> bool:
+    try:
+        return _check_file(key).read_text(encoding="utf-8") == key
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _record(key: str) -> None:
+    """Remember that the probe ``key`` passed (nothing if the cache folder is unusable)."""
+    path = _check_file(key)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(key, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError:
+        pass
 
 
 def _finite(outputs: dict) -> bool:

@@ -133,7 +133,8 @@ def kernel_fingerprint(kernel: Any) -> str:
     """A sha256 of a compiled kernel's source and of everything it reaches.
 
     Followed from the kernel: the compiled functions among its globals, its closure cells and
-    the attributes of modules it uses; the constants it freezes (numbers, strings, arrays); its
+    the attributes of modules it uses; the constants it freezes (numbers, strings, arrays),
+    its own globals' and those it reads as a module's attributes (``params.SCALE``); its
     compile options. Memoised per kernel object.
     """
     known = _FINGERPRINTS.get(id(kernel))
@@ -171,6 +172,10 @@ def kernel_fingerprint(kernel: Any) -> str:
                     member = getattr(value, attr, None)
                     if isinstance(member, Dispatcher):
                         walk(member)
+                    else:  # a module's constant the compiler freezes (``params.SCALE``)
+                        text = _constant(member)
+                        if text is not None and hasattr(value, attr):
+                            digest.update(f"{name}.{attr}={text}\n".encode())
             else:
                 text = _constant(value)
                 if text is not None:

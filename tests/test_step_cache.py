@@ -193,3 +193,18 @@ def test_a_fingerprint_follows_callees_and_constants():
     constant2 = {"njit": njit, "K": 3.0}
     exec("@njit\ndef k(x):\n    return x * K\n", constant2)
     assert kernel_fingerprint(constant2["k"]) != one
+
+
+def test_a_fingerprint_follows_a_modules_constants():
+    """``params.SCALE`` is frozen into the compiled kernel like a global: it is in the key."""
+    import types
+
+    params = types.ModuleType("params")
+    params.SCALE = 1.0
+    namespace = {"njit": njit, "params": params}
+    exec("@njit\ndef k(x):\n    return x * params.SCALE\n", namespace)
+    one = kernel_fingerprint(namespace["k"])
+    params.SCALE = 5.0
+    again = {"njit": njit, "params": params}
+    exec("@njit\ndef k(x):\n    return x * params.SCALE\n", again)
+    assert kernel_fingerprint(again["k"]) != one

@@ -141,3 +141,54 @@ def test_a_new_signal_reuses_the_generic_loop_compiled_by_another_process(tmp_pa
     second = _fresh_process(tmp_path, "3.0")
     assert second["hits"] == 1 and second["misses"] == 0
     assert second["shaping"] != first["shaping"]
+
+
+PROBE = """
+import json, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from myfading import FADING
+from advice import Advisor, SarsaAgent, one_hot
+agent = SarsaAgent(4, one_hot((3, 3)), [Advisor(FADING, signal="grid/right-down-v0")], runs=1,
+                   seed=0, jit="generic")
+agent.check_plugins(np.zeros(2))
+print(json.dumps({"compiled": len(FADING.shaping.overloads)}))
+"""
+
+FADING_SOURCE = """
+from numba import njit
+from advice import ShapingMethod
+from advice.shaping.dynamic import learn_phi
+from advice.values import value
+
+@njit
+def fading(tr, phi_before, ctx, adv, signal, potential):
+    phi_next = 0.0 if tr.terminal else value(adv.phi, tr.idx2, tr.a2)
+    return SCALE * (ctx.gamma * phi_next - phi_before)
+
+SCALE = 0.5
+FADING = ShapingMethod("test/fading-v0", learn=learn_phi, shaping=fading, needs_signal=True,
+                       learns_phi=True)
+"""
+
+
+def test_a_plugin_methods_probe_runs_once_per_machine(tmp_path):
+    """A warm process skips a probe that passed (nothing compiled for it); a changed constant
+    of the kernel probes again."""
+    import json
+
+    (tmp_path / "myfading.py").write_text(FADING_SOURCE)
+    script = tmp_path / "probe.py"
+    script.write_text(PROBE)
+    env = dict(os.environ, ADVICE_CACHE_DIR=str(tmp_path / "cache"))
+
+    def probe():
+        done = subprocess.run([sys.executable, str(script), str(tmp_path)], capture_output=True,
+                              text=True, env=env, timeout=600)
+        assert done.returncode == 0, done.stderr[-3000:]
+        return json.loads(done.stdout.strip().splitlines()[-1])["compiled"]
+
+    assert probe() == 1  # first time on this machine: the probe calls (compiles) the kernel
+    assert probe() == 0  # warm: the probe's pass is remembered
+    (tmp_path / "myfading.py").write_text(FADING_SOURCE.replace("SCALE = 0.5", "SCALE = 0.25"))
+    assert probe() == 1  # another kernel: probed again
