@@ -506,50 +506,83 @@ def in_memory_module(name: str, text: str, kernels: dict) -> types.ModuleType:
 
 
 # -- inspection ----------------------------------------------------------------------------------
+#: The tier of a generated file, by its name's prefix (:mod:`advice.tiers`).
+TIERS = {PREFIX: "specialised", "advice_generic_": "generic", "advice_fn_": "kernel"}
+
+
+def _tier_of(name: str) -> str | None:
+    return next((tier for prefix, tier in TIERS.items() if name.startswith(prefix)), None)
+
+
 def info() -> dict[str, Any]:
-    """What the cache holds: its folder, the generated steps and the bytes on disk.
+    """What the cache holds: its folder, the generated steps and kernels and the bytes on disk.
 
     Returns:
-        ``{"folder", "steps", "files", "bytes", "numba_cache_dir"}``; ``steps`` is a list of
-        ``{"name", "advisors", "compiled", "bytes"}``, one per generated module (``compiled``:
-        numba cache files found for it).
+        ``{"folder", "steps", "files", "bytes", "numba_cache_dir", "tiers", "checks"}``;
+        ``steps`` is a list of ``{"name", "tier", "advisors", "compiled", "bytes"}``, one per
+        generated module: ``tier`` is ``specialised`` (a step for one set of plugins),
+        ``generic`` (the step compiled once for every set) or ``kernel`` (one kernel compiled
+        for the generic step; ``advisors`` then says which kernel, in which role);
+        ``compiled``: numba cache files found beside it; ``tiers`` counts the modules per
+        tier, ``checks`` the plugin probes remembered as passed.
     """
     folder = cache_dir()
     steps = []
     total_files = total_bytes = 0
-    for path in sorted(folder.glob(f"{PREFIX}*.py")) if folder.is_dir() else []:
+    paths = sorted(folder.glob("advice_*.py")) if folder.is_dir() else []
+    for path in paths:
         name = path.stem
+        tier = _tier_of(name)
+        if tier is None:
+            continue
         compiled = sorted((folder / "__pycache__").glob(f"{name}.*"))
         size = path.stat().st_size + sum(p.stat().st_size for p in compiled)
+        try:
+            lines = path.read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError):
+            lines = []
+        keys = ("advisor ", "kernel: ", "role: ")
         advisors = [
-            line.split(": ", 1)[1]
-            for line in path.read_text(encoding="utf-8").splitlines()
-            if line.startswith("advisor ") and ": " in line
+            line.split(": ", 1)[1] if line.startswith("advisor ") else line
+            for line in lines if line.startswith(keys) and ": " in line
         ]
-        steps.append({"name": name, "advisors": advisors, "compiled": len(compiled),
-                      "bytes": size})
+        steps.append({"name": name, "tier": tier, "advisors": advisors,
+                      "compiled": len(compiled), "bytes": size})
         total_files += 1 + len(compiled)
         total_bytes += size
+    tiers = {tier: sum(s["tier"] == tier for s in steps) for tier in TIERS.values()}
+    checks = folder / "checks"
+    n_checks = len(list(checks.glob("probe-*"))) if checks.is_dir() else 0
     return {"folder": str(folder), "steps": steps, "files": total_files, "bytes": total_bytes,
-            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}
+            "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR"), "tiers": tiers,
+            "checks": n_checks}
 
 
 def clear() -> int:
-    """Remove every generated step and its numba cache files; return how many files went."""
+    """Remove every generated step and kernel, their numba cache files and the remembered
+    plugin probes; return how many files went."""
     folder = cache_dir()
     if not folder.is_dir():
         return 0
     removed = 0
-    for path in list(folder.glob(f"{PREFIX}*.py")) + list(folder.glob(f".{PREFIX}*.tmp")):
-        path.unlink(missing_ok=True)
-        removed += 1
-    pycache = folder / "__pycache__"
-    if pycache.is_dir():
-        for path in pycache.glob(f"{PREFIX}*"):
+    prefixes = tuple(TIERS)
+    for path in list(folder.glob("advice_*.py")) + list(folder.glob(".advice_*.tmp")):
+        if path.name.lstrip(".").startswith(prefixes):
             path.unlink(missing_ok=True)
             removed += 1
+    pycache = folder / "__pycache__"
+    if pycache.is_dir():
+        for path in pycache.glob("advice_*"):
+            if path.name.startswith(prefixes):
+                path.unlink(missing_ok=True)
+                removed += 1
         if not any(pycache.iterdir()):
             shutil.rmtree(pycache, ignore_errors=True)
+    checks = folder / "checks"
+    if checks.is_dir():
+        for path in checks.glob("probe-*"):
+            path.unlink(missing_ok=True)
+            removed += 1
     with _LOCK:
         _MODULES.clear()
     return removed

@@ -268,14 +268,18 @@ def _cache(args) -> int:
         print(f"removed {removed} files from {step_cache.cache_dir()}")
         return 0
     info = step_cache.info()
-    n = len(info["steps"])
+    tiers = info["tiers"]
     print(f"step cache: {info['folder']}")
-    print(f"{n} specialised step{'s' * (n != 1)}, {info['files']} files, "
+    print(f"{tiers['generic']} generic step{'s' * (tiers['generic'] != 1)}, "
+          f"{tiers['kernel']} kernel{'s' * (tiers['kernel'] != 1)} for it, "
+          f"{tiers['specialised']} specialised step{'s' * (tiers['specialised'] != 1)}; "
+          f"{info['checks']} plugin probes passed; {info['files']} files, "
           f"{info['bytes'] / 1e6:.1f} MB")
     if info["numba_cache_dir"]:
         print(f"(NUMBA_CACHE_DIR={info['numba_cache_dir']}: numba's files are kept there)")
     for step in info["steps"]:
-        print(f"  {step['name']}  {step['compiled']} compiled files, {step['bytes'] / 1e3:.0f} kB")
+        print(f"  [{step['tier']}] {step['name']}  {step['compiled']} compiled files, "
+              f"{step['bytes'] / 1e3:.0f} kB")
         for advisor in step["advisors"]:
             print(f"      {advisor}")
     return 0

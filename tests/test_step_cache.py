@@ -153,13 +153,17 @@ def test_cache_commands(tmp_path, monkeypatch, capsys):
 
     monkeypatch.setenv("ADVICE_CACHE_DIR", str(tmp_path / "c"))
     monkeypatch.setattr(step_cache, "_MODULES", {})
-    _agent().specialised_step(GridWorldEnv(size=4, max_steps=50))
+    env = GridWorldEnv(size=4, max_steps=50)
+    _agent().specialised_step(env)
+    _agent()._generic(env.kernel())  # the generic step's module and its kernels, compiled
     assert main(["cache", "info"]) == 0
     out = capsys.readouterr().out
     assert str(tmp_path / "c") in out and "1 specialised step" in out and "GridDown" in out
+    assert "1 generic step, 11 kernels for it" in out  # 5 roles, rule 2, features 2, env 2
+    assert "[kernel]" in out and "role: learn" in out and "[generic]" in out
     assert main(["cache", "clear"]) == 0
     assert "removed" in capsys.readouterr().out
-    assert not list((tmp_path / "c").glob("advice_step_*.py"))
+    assert not list((tmp_path / "c").glob("advice_*.py"))
 
 
 # -- fingerprints ------------------------------------------------------------------------------
