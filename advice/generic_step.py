@@ -54,7 +54,7 @@ __all__ = [
     "kernel_address", "generic_module", "role_signature", "supports",
 ]
 
-FORMAT = "advice-generic-v2"  # bump when the generated sources' shape changes
+FORMAT = "advice-generic-v3"  # bump when the generated sources' shape changes
 LOOP_PREFIX = "advice_generic_"
 FN_PREFIX = "advice_fn_"
 MAX_ADVISORS = 8  #: Advisors one generic step serves (its kernel tuples are padded to this).
@@ -137,25 +137,24 @@ _COMPILED = {
 
 
 def _caller(role: str):
-    """An intrinsic ``call(address, args)``: the compiled kernel of ``role`` at ``address``
-    (numba's own calling convention), called with the tuple ``args``.
+    """An intrinsic ``call(address, *args)``: the compiled kernel of ``role`` at ``address``
+    (numba's own calling convention), called with ``args``.
 
     Leaner than a call of a first-class function value, whose every call site also compiles
-    a fallback through the Python object: the loop holds plain int64 addresses.
+    a fallback through the Python object: the loop holds plain int64 addresses. The arguments
+    are the intrinsic's own (not a tuple, whose packing would count references to every
+    array in it at every call).
     """
     sig = _COMPILED[role]
+    names = [f"a{k}" for k in range(len(sig.args))]
 
-    @intrinsic
-    def call(typingctx, address, args):
-        if not isinstance(args, types.BaseTuple) or len(args) != len(sig.args):
+    def typer(typingctx, address, *args):
+        if len(args) != len(sig.args):
             return None
 
         def codegen(context, builder, signature, llargs):
-            tup = llargs[1]
-            values = [
-                context.cast(builder, builder.extract_value(tup, k), have, want)
-                for k, (have, want) in enumerate(zip(signature.args[1], sig.args, strict=True))
-            ]
+            values = [context.cast(builder, v, have, want) for v, have, want in
+                      zip(llargs[1:], signature.args[1:], sig.args, strict=True)]
             fnty = context.call_conv.get_function_type(sig.return_type, sig.args)
             pointer = builder.inttoptr(llargs[0], fnty.as_pointer())
             status, result = context.call_conv.call_function(
@@ -166,10 +165,14 @@ def _caller(role: str):
                 return context.get_dummy_value()
             return result
 
-        return sig.return_type(address, args), codegen
+        return sig.return_type(address, *args), codegen
 
-    call.__name__ = f"call_{role}"
-    return call
+    # numba's intrinsics take named positional arguments: give this one its role's arity.
+    scope = {"typer": typer}
+    exec(  # noqa: S102 - a fixed template
+        f"def call_{role}(typingctx, address, {', '.join(names)}):\n"
+        f"    return typer(typingctx, address, {', '.join(names)})\n", scope)
+    return intrinsic(scope[f"call_{role}"])
 
 
 def _function_at(role: str):
@@ -193,7 +196,7 @@ def _function_at(role: str):
     return function_at
 
 
-#: ``call_<role>(address, args)`` for the loop, ``<role>_at(address)`` for function values.
+#: ``call_<role>(address, *args)`` for the loop, ``<role>_at(address)`` for function values.
 CALLS = {f"call_{role}": _caller(role) for role in ROLES}
 CALLS.update({f"{role}_at": _function_at(role) for role in ROLES})
 
@@ -294,22 +297,22 @@ def _loop_source(key: str, cache: bool) -> str:
         '@njit(inline="always")',
         "def bias_of(table, i, state, idx, ctx, adv, qs):",
         "    k = table.kernels",
-        f"    call_bias(k[{row['bias']}, i], (state, idx, ctx, adv, k[{row['signal']}, i], "
-        f"k[{row['potential']}, i], qs))",
+        f"    call_bias(k[{row['bias']}, i], state, idx, ctx, adv, k[{row['signal']}, i], "
+        f"k[{row['potential']}, i], qs)",
         "",
         "",
         '@njit(inline="always")',
         "def learn_of(table, i, tr, ctx, adv):",
         "    k = table.kernels",
-        f"    return call_learn(k[{row['learn']}, i], (tr, ctx, adv, k[{row['signal']}, i], "
-        f"k[{row['potential']}, i]))",
+        f"    return call_learn(k[{row['learn']}, i], tr, ctx, adv, k[{row['signal']}, i], "
+        f"k[{row['potential']}, i])",
         "",
         "",
         '@njit(inline="always")',
         "def shaping_of(table, i, tr, phi_before, ctx, adv):",
         "    k = table.kernels",
-        f"    return call_shaping(k[{row['shaping']}, i], (tr, phi_before, ctx, adv, "
-        f"k[{row['signal']}, i], k[{row['potential']}, i]))",
+        f"    return call_shaping(k[{row['shaping']}, i], tr, phi_before, ctx, adv, "
+        f"k[{row['signal']}, i], k[{row['potential']}, i])",
         "",
         "",
         '@njit(inline="always")',
@@ -317,7 +320,7 @@ def _loop_source(key: str, cache: bool) -> str:
         "    # k_i = w_i(e) θ_i; the sum rule's kernel compiled in, any other called",
         "    if table.rule_is_sum:",
         "        return w * sum_bias(i, table.rule_params)",
-        "    return w * call_rule_bias(table.rule[1], (i, table.rule_params))",
+        "    return w * call_rule_bias(table.rule[1], i, table.rule_params)",
         "",
         "",
         '@njit(inline="always")',
@@ -325,7 +328,7 @@ def _loop_source(key: str, cache: bool) -> str:
         "    f_i = w * f  # f_i = w_i(e) F_i",
         "    if table.rule_is_sum:",
         "        return f_i, sum_shaping(total, i, f_i, table.rule_params)",
-        "    return f_i, call_rule_shaping(table.rule[0], (total, i, f_i, table.rule_params))",
+        "    return f_i, call_rule_shaping(table.rule[0], total, i, f_i, table.rule_params)",
         "",
     ]
     for entry, (given, nogil) in _ENTRIES.items():
