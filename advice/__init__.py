@@ -3,9 +3,13 @@
 The public API: advisors made of a signal (or state potential) and a shaping method, their
 weight schedules, the batch-first Sarsa agent that learns with them, the rules that combine
 several advisors, the ensemble agent (one learner per advisor, acting by a voting or
-confidence rule), and the registries plugins are added to. The paper's domains (grid world,
-cart-pole, counterexample) bring their plugins from beside their environments, in ``envs``
-(:mod:`advice.domain_plugins` registers them by id).
+confidence rule), the registries plugins are added to, and the wrappers that give the
+advisors' shaping to a learner the library does not own (:mod:`advice.wrappers`). The paper's
+domains (grid world, cart-pole, counterexample) bring their plugins from beside their
+environments, in ``envs`` (:mod:`advice.domain_plugins` registers them by id).
+
+``tile_coding`` here is the function :func:`advice.tile_coding.tile_coding` (as ``one_hot`` is
+:func:`advice.features.one_hot`); its module's other names import from ``advice.tile_coding``.
 """
 
 from advice import domain_plugins  # noqa: F401 - registers the paper's domains' plugins by id
@@ -22,10 +26,12 @@ from advice.protocol import AdvisorView, Context, Transition
 from advice.registry import PluginSpec, PluginWarning, Registry, RegistryError
 from advice.schedules import StepSize
 from advice.signals import AdviceSignal, signals
+from advice.tile_coding import tile_coding
 from advice.weights import Weight
 
 __all__ = [
     "AdviceSignal",
+    "AdviceWrapper",
     "Advisor",
     "AdvisorView",
     "CombinationRule",
@@ -35,6 +41,7 @@ __all__ = [
     "EnsembleRule",
     "EpisodeLog",
     "FeatureKernel",
+    "ParallelAdviceWrapper",
     "PluginError",
     "PluginSpec",
     "PluginWarning",
@@ -52,4 +59,17 @@ __all__ = [
     "one_hot",
     "potentials",
     "signals",
+    "tile_coding",
 ]
+
+#: Names imported when first used: the wrappers import Gymnasium and PettingZoo, which
+#: ``import advice`` does not need.
+_LAZY = {"AdviceWrapper": "advice.wrappers", "ParallelAdviceWrapper": "advice.wrappers"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'advice' has no attribute {name!r}")
