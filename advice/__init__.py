@@ -21,6 +21,7 @@ from advice.ensemble_rules import EnsembleRule, ensemble_rules
 from advice.errors import PluginError
 from advice.features import FeatureKernel, one_hot
 from advice.methods import ShapingMethod, methods
+from advice.persistence import KernelChangedWarning
 from advice.potentials import StatePotential, potentials
 from advice.protocol import AdvisorView, Context, Transition
 from advice.registry import PluginSpec, PluginWarning, Registry, RegistryError
@@ -41,6 +42,7 @@ __all__ = [
     "EnsembleRule",
     "EpisodeLog",
     "FeatureKernel",
+    "KernelChangedWarning",
     "ParallelAdviceWrapper",
     "PluginError",
     "PluginSpec",

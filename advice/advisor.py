@@ -73,6 +73,7 @@ class Advisor:
         if not isinstance(self.method, ShapingMethod):
             raise TypeError(f"method must be a method id or ShapingMethod; got {self.method!r}")
         m = self.method
+        object.__setattr__(self, "_ids", {"signal": signal_id, "potential": potential_id})
         if isinstance(self.signal, str):
             self.signal = signals.make(self.signal, **self.signal_params)
         if isinstance(self.potential, str):
@@ -159,6 +160,41 @@ class Advisor:
             "lam": self.lam,
             "weight": self.weight.describe(),
         }
+
+    def to_dict(self) -> dict[str, Any]:
+        """The advisor as JSON-able data that :meth:`from_dict` rebuilds: plugin ids and
+        parameters (what :meth:`advice.SarsaAgent.save` records).
+
+        Raises:
+            ValueError: a signal or potential the method reads was given as an object, not by
+                its registry id (register it, and give its id).
+        """
+        ids = dict(self.__dict__.get("_ids", {}))
+        for kind in ("signal", "potential"):
+            needed = getattr(self.method, f"needs_{kind}")
+            if needed and ids.get(kind) is None:
+                raise ValueError(
+                    f"advisor {self.name!r}: its {kind} {getattr(self, kind).name} was given as "
+                    f"an object, not a registry id, so it cannot be rebuilt from a file; "
+                    f"register it ({kind}s.register) and give its id"
+                )
+            if not needed:
+                ids[kind] = None
+        return {
+            "method": self.method.id, "method_params": dict(self.method_params),
+            "signal": ids["signal"], "signal_params": dict(self.signal_params),
+            "potential": ids["potential"], "potential_params": dict(self.potential_params),
+            "c": self.c, "beta": self.beta, "nu": self.nu, "phi_init": self.phi_init,
+            "lam": self.lam, "xi_episodes": self.xi_episodes, "name": self.name,
+            "weight": {f.name: getattr(self.weight, f.name) for f in fields(self.weight)},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Advisor:
+        """The advisor that :meth:`to_dict` described, its plugins made by id."""
+        data = dict(data)
+        data["weight"] = Weight(**data["weight"])
+        return cls(**data)
 
 
 #: Fields that may change after an agent uses the advisor (they are read from its tables).

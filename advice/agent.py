@@ -203,6 +203,7 @@ class SarsaAgent:
                 f"CombinationRule; got {combination!r}"
             )
         self.combination = combination
+        self._combination_params = dict(combination_params or {})  # for save
         self.diagnostics = bool(diagnostics)
         if isinstance(seed, (int, np.integer)):
             seeds = np.random.SeedSequence(int(seed)).spawn(self.runs)
@@ -289,6 +290,40 @@ class SarsaAgent:
         """Names of the advisors, distinct (a repeated name gets ``#2``, ``#3``, ...; a padded
         no-op advisor is called ``base``)."""
         return list(self._names)
+
+    # -- saving and loading ------------------------------------------------------------------
+    def save(self, path) -> None:
+        """Write the agent to ``path`` (``.npz``: NumPy arrays and JSON, no pickled code).
+
+        It holds what :meth:`load` needs to continue bit for bit: the constructor's arguments,
+        the advisors by their plugin ids and parameters, Q, every Φ, the traces, the step
+        sizes, the episode counter, every run's random stream and a fingerprint of every
+        plugin kernel (:mod:`advice.persistence`).
+
+        Raises:
+            ValueError: an advisor's plugin was given as an object rather than by id, or a
+                parameter is not plain data.
+        """
+        from advice.persistence import save_agent
+
+        save_agent(self, path)
+
+    @classmethod
+    def load(cls, path, threads: int | None = None):
+        """The agent :meth:`save` wrote to ``path``, ready to run on.
+
+        Args:
+            path: The saved ``.npz`` file.
+            threads: Threads of the loaded agent (default: ``ADVICE_THREADS``, else all
+                cores); results do not depend on it.
+
+        Warns:
+            advice.persistence.KernelChangedWarning: naming each plugin whose kernel changed
+                since the save (the agent then runs the new one).
+        """
+        from advice.persistence import load_agent
+
+        return load_agent(cls, path, threads)
 
     # -- weights -----------------------------------------------------------------------------
     def set_weight(self, advisor: int | str | Advisor, weight: float | Weight) -> None:

@@ -171,6 +171,7 @@ class EnsembleAgent(SarsaAgent):
         rule_values = rule.params_for(len(members))  # a ValueError names the parameter
         super().__init__(n_actions, features, members, lam=lam, **kwargs)
         self.rule = rule
+        self._rule_params = dict(rule_params or {})  # for save
         self._adv = self._adv._replace(rule_params=rule_values)
         runs, n, n_flat = self.runs, len(members), features.n_features * self.n_actions
         self.q = np.full((runs, n, features.n_features, self.n_actions), self.q.flat[0])
