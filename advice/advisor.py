@@ -217,7 +217,7 @@ def _checked(name: str, value: Any) -> Any:
 
 def variant_advisors(
     method: str, signal: str, potential: str, static_scale: float, xi_episodes: int = 1,
-    **advisor_params,
+    method_params: dict[str, Any] | None = None, **advisor_params,
 ) -> list[Advisor]:
     """The advisors of one of the paper's variants: none for a method that reads nothing
     (``base``), the state potential for one that reads a potential (``static-pb``), the signal
@@ -228,12 +228,15 @@ def variant_advisors(
         signal: The signal id the signal-based methods use.
         potential: The potential id ``static-pb`` uses, with ``scale=static_scale``.
         xi_episodes: Read by PIES only.
+        method_params: The method's own parameters (its factory's keywords).
         **advisor_params: Further :class:`Advisor` parameters (c, beta, nu, lam).
     """
-    m = methods.make(method)
+    method_params = dict(method_params or {})
+    m = methods.make(method, **method_params)
     if not (m.needs_signal or m.needs_potential):
         return []
     if m.needs_potential:
-        return [Advisor(m, potential=potential, potential_params={"scale": static_scale})]
+        return [Advisor(method, potential=potential, potential_params={"scale": static_scale},
+                        method_params=method_params)]
     advisor_params["xi_episodes"] = xi_episodes  # read by PIES, ignored by the others
-    return [Advisor(method, signal=signal, **advisor_params)]
+    return [Advisor(method, signal=signal, method_params=method_params, **advisor_params)]

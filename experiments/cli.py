@@ -243,21 +243,42 @@ def _aggregate_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _list(args) -> int:
-    from advice import combinations, methods, potentials, signals
+    from advice import combinations, ensemble_rules, methods, potentials, signals
 
-    for registry in (signals, potentials, methods, combinations):
+    for registry in (signals, potentials, methods, combinations, ensemble_rules):
         print(f"{registry.kind}s:")
         for id in registry.ids():
-            spec = registry.spec(id)
-            obj = spec.load()
-            doc = getattr(obj, "description", None) or (obj.__doc__ or "").strip().split("\n")[0]
-            if registry is methods or (registry is combinations and id == "sum"):
-                doc = registry.make(id).description
-            print(f"  {id:22s} {doc}")
+            print(f"  {id:22s} {_plugin_line(registry, id)}")
     print("results:")
     for name in RESULTS:
         print(f"  {name}")
     return 0
+
+
+def _first_line(obj) -> str:
+    return ((getattr(obj, "__doc__", None) or "").strip().split("\n") or [""])[0].strip()
+
+
+def _plugin_line(registry, id: str) -> str:
+    """What ``advice list`` says of a plugin: its description; else the first line of its
+    factory's or class's docstring, or of its kernel's; else its label."""
+    from advice import CombinationRule, EnsembleRule, ShapingMethod
+
+    factory = registry.spec(id).load()
+    try:
+        made = registry.make(id)
+    except Exception:  # a plugin that needs parameters: its factory's words alone
+        made = None
+    protocol = (CombinationRule, EnsembleRule, ShapingMethod)
+    candidates = [getattr(made, "description", None), getattr(factory, "description", None)]
+    if not isinstance(factory, type) or not issubclass(factory, protocol):
+        candidates.append(_first_line(factory))
+    if made is not None and not isinstance(made, protocol):
+        candidates.append(_first_line(type(made)))
+    for kernel in ("select", "shaping", "kernel"):
+        candidates.append(_first_line(getattr(made, kernel, None)))
+    candidates.append(getattr(made, "label", None))
+    return next((c for c in candidates if isinstance(c, str) and c.strip()), "")
 
 
 def _cache(args) -> int:
@@ -380,7 +401,8 @@ def main(argv=None) -> int:
                            help="the figures' file format (default png)")
         _aggregate_options(p)
         p.set_defaults(func=func)
-    lst = sub.add_parser("list", help="list the registered signals, potentials, methods")
+    lst = sub.add_parser("list", help="list the registered signals, potentials, methods, "
+                         "combination rules and ensemble rules")
     lst.set_defaults(func=_list)
     cache = sub.add_parser(
         "cache", help="show (info) or empty (clear) the on-disk cache of compiled steps "

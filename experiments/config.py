@@ -32,6 +32,8 @@ __all__ = [
     "check_bounds",
     "check_methods",
     "check_plugin",
+    "plugin_params",
+    "registered",
     "check_value",
     "config_hash",
     "describe_type",
@@ -43,9 +45,65 @@ __all__ = [
 ]
 
 def _registry(kind: str):
-    from advice import methods, potentials, signals
+    from advice import combinations, ensemble_rules, methods, potentials, signals
 
-    return {"method": methods, "signal": signals, "potential": potentials}[kind]
+    return {"method": methods, "signal": signals, "potential": potentials,
+            "combination rule": combinations, "ensemble rule": ensemble_rules}[kind]
+
+
+def registered(value, kind: str) -> bool:
+    """Whether ``value`` is the id of a registered plugin of ``kind`` (method, signal,
+    potential, combination rule, ensemble rule); reads installed packages' entry points only
+    for an id not registered in code."""
+    return _registered(_registry(kind), value)
+
+
+def _param_value(text: str):
+    """A plugin parameter's value as written: a number, true/false, or text; ``;`` joins a
+    list's items."""
+    if ";" in text:
+        return [_param_value(t) for t in text.split(";")]
+    lowered = text.strip().lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text.strip()
+
+
+def plugin_params(name: str, items, kinds: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """``ID:KEY=VALUE`` items (``--method-params pies:phi_epsilon=0.05``) as
+    ``{id: {key: value}}``, each id a registered plugin of one of ``kinds`` that accepts its
+    parameters (it is made with them once, here).
+
+    Raises:
+        ValueError: naming the field and the item: not ``ID:KEY=VALUE``, an unknown id (with
+            the closest registered one), or parameters the plugin refuses.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for item in tuple(items):
+        id, sep, rest = str(item).rpartition(":")
+        key, eq, text = rest.partition("=")
+        if not (isinstance(item, str) and sep and eq and id and key.strip()):
+            raise ValueError(f"{name}: bad item {item!r}; write ID:KEY=VALUE (e.g. "
+                             "pies:phi_epsilon=0.05; a list's items joined by ';')")
+        out.setdefault(id, {})[key.strip()] = _param_value(text)
+    for id, params in out.items():
+        kind = next((k for k in kinds if registered(id, k)), None)
+        if kind is None:
+            known = sorted({i for k in kinds for i in _registry(k).ids()})
+            close = difflib.get_close_matches(id, known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"{name}: unknown {' or '.join(kinds)} {id!r}{hint}; registered: "
+                             f"{', '.join(known)}")
+        try:
+            _registry(kind).make(id, **params)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name}: {kind} {id!r} refuses {params!r}: {exc}") from None
+    return out
 
 
 def check_plugin(name: str, value, kind: str) -> str:

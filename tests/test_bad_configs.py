@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from advice import methods, potentials, signals
+from advice import combinations, methods, potentials, signals
 from advice.ensemble import LEARNING
 from advice.schedules import EVERY, FORMS
 from envs.cart_pole import INTEGRATORS
@@ -48,7 +48,8 @@ CHOICES = {"alpha_every": EVERY, "alpha_form": FORMS, "traces": ("replacing", "a
            "signal": tuple(signals.ids()), "potential": tuple(potentials.ids()),
            "method": tuple(m for m in methods.ids() if methods.make(m).needs_signal),
            "ensemble_learning": LEARNING, "grid_good": tuple(signals.ids()),
-           "grid_bad": tuple(signals.ids()), "grid_confidence": ("gap", "error")}
+           "grid_bad": tuple(signals.ids()), "grid_confidence": ("gap", "error"),
+           "combination": tuple(combinations.ids())}
 #: The names each list-of-names field allows (others: the names of its default).
 SIGNALS = tuple(signals.ids())
 NAMES = {"tiling": CART_POLE_VARIABLES, "cp_tiling": CART_POLE_VARIABLES,
@@ -115,6 +116,21 @@ def bad_names(name, default):
         st.sampled_from(allowed),  # one name, not a list of names
         st.lists(unknown, min_size=1, max_size=3),
         st.lists(st.sampled_from(allowed), min_size=1, max_size=2).map(lambda v: v + v[:1]),
+        st.lists(st.one_of(st.integers(), st.none(), st.floats()), min_size=1, max_size=2),
+        st.integers(), st.none(),
+    )
+
+
+def bad_plugin_params(name):
+    """``ID:KEY=VALUE`` items (``method_params``, ``rule_params``) that are not."""
+    plugin = "pies" if name == "method_params" else "linear"
+    key = "phi_epsilon" if name == "method_params" else "weights"
+    entry = st.sampled_from([
+        plugin, f"{plugin}:{key}", f"{plugin}x:{key}=0.1", f"{plugin}:nope=1",
+        f"{plugin}:{key}=fast", f":{key}=1", "", "=", f"{plugin}:=1",
+    ])
+    return st.one_of(
+        st.lists(entry, min_size=1, max_size=2), entry.filter(bool),
         st.lists(st.one_of(st.integers(), st.none(), st.floats()), min_size=1, max_size=2),
         st.integers(), st.none(),
     )
@@ -207,6 +223,8 @@ def bad_value(cls, name):
         return bad_bool()
     if hint == tuple[str, ...] and name == "overrides":
         return bad_overrides()
+    if hint == tuple[str, ...] and name in ("method_params", "rule_params"):
+        return bad_plugin_params(name)
     if hint == tuple[str, ...]:
         return bad_names(name, default)
     if hint == tuple[float, ...]:

@@ -40,3 +40,96 @@ def test_defaults_are_the_papers():
     cart = CartPoleConfig()
     assert (cart.signal, cart.potential) == ("cart-pole/lean-v0", "cart-pole/angle-squared-v0")
     assert CartPoleConfig(variants=("look-back",), best_gammas=(0.9,)).variants == ("look-back",)
+
+
+# -- issue 25, item 4: every registry's ids on the command line -------------------------------
+from numba import njit  # noqa: E402
+
+from advice import CombinationRule, EnsembleAgent, FeatureKernel, SarsaAgent, combinations  # noqa: E402,E501
+from experiments.studies.combining import CombiningConfig, make_condition  # noqa: E402
+from experiments.studies.figure_1a import grid_advisors  # noqa: E402
+
+
+@njit(cache=True, inline="always")
+def _strongest(total, i, f_i, params):
+    """The shaping of largest magnitude alone."""
+    return f_i if abs(f_i) > abs(total) else total
+
+
+@njit(cache=True, inline="always")
+def _unit(i, params):
+    return 1.0
+
+
+combinations.register("test-cli/strongest-v0", lambda: CombinationRule(
+    "test-cli/strongest-v0", shaping=_strongest, bias=_unit, label="Strongest"))
+
+
+def test_combining_takes_registered_combination_and_ensemble_rules():
+    config = from_dict(CombiningConfig, {
+        "rules": ["sum", "test-cli/strongest-v0", "linear"], "tasks": ["grid"],
+        "grid_advisors": ["good", "bad"], "rule_params": ["linear:weights=0.25;0.75"]})
+    agent, _ = make_condition(config, "grid", "good+bad / test-cli/strongest-v0")
+    assert type(agent) is SarsaAgent and agent.combination.id == "test-cli/strongest-v0"
+    agent, _ = make_condition(config, "grid", "good+bad / linear")
+    assert type(agent) is EnsembleAgent and agent.rule.id == "linear"
+    assert agent._adv.rule_params.tolist() == [0.25, 0.75]
+
+
+def test_unknown_rules_list_every_registry(capsys):
+    assert main(["reproduce", "combining", "--rules", "nu/max-abs-v0", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "rules: unknown 'nu/max-abs-v0'" in err
+    assert "test-cli/strongest-v0" in err and "linear" in err and "follow" in err
+
+
+@pytest.mark.parametrize("cls", [GridFigureConfig, CartPoleConfig])
+def test_method_params_and_combination_reach_the_agent(cls):
+    extra = {"best_gammas": [0.9]} if cls is CartPoleConfig else {}
+    config = from_dict(cls, {"variants": ["pies"], "method_params": ["pies:phi_epsilon=0.05"],
+                             "combination": "test-cli/strongest-v0", **extra})
+    assert config.method_params == ("pies:phi_epsilon=0.05",)
+    if cls is GridFigureConfig:
+        (advisor,) = grid_advisors("pies", config)
+        assert advisor.method_params == {"phi_epsilon": 0.05}
+        assert advisor.method.parameters(advisor)[2] == 0.05  # (E, bootstrap, phi_epsilon, ...)
+    with pytest.raises(ConfigError, match="method_params: method 'pies' refuses"):
+        from_dict(cls, {"method_params": ["pies:nope=1"]})
+    with pytest.raises(ConfigError, match=r"method_params: bad item 'pies'"):
+        from_dict(cls, {"method_params": ["pies"]})
+    with pytest.raises(ConfigError, match="method_params: unknown method 'piez'"):
+        from_dict(cls, {"method_params": ["piez:phi_epsilon=0.1"]})
+    with pytest.raises(ConfigError, match="combination: unknown combination rule 'summ'"):
+        from_dict(cls, {"combination": "summ"})
+
+
+def test_method_params_and_combination_on_the_command_line(tmp_path, capsys):
+    out = str(tmp_path / "out")
+    assert main(["reproduce", "figure-1a", "--variants", "look-back", "--method-params",
+                 "look-back:nothing=1", "--quiet", "--out", out]) == 2
+    assert "method_params: method 'look-back' refuses {'nothing': 1}" in capsys.readouterr().err
+    assert main(["reproduce", "table-1", "--combination", "strongest", "--quiet",
+                 "--out", out]) == 2
+    assert "(did you mean 'test-cli/strongest-v0'?)" in capsys.readouterr().err
+
+
+def test_advice_list_shows_every_registry_and_a_line_for_each(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "ensemble rules:" in out and "combination rules:" in out
+    for line in out.splitlines():
+        if line.startswith("  test-cli/strongest-v0"):
+            assert line.split(None, 1)[1] == "The shaping of largest magnitude alone."
+            break
+    else:
+        raise AssertionError("the plugin rule is not listed")
+    plugins = out.split("results:")[0]
+    listed = [line.split(None, 1) for line in plugins.splitlines() if line.startswith("  ")]
+    assert listed and all(len(parts) == 2 for parts in listed)  # no blank description
+
+
+def test_tile_coding_is_callable_as_the_docs_write_it():
+    from advice import tile_coding
+
+    features = tile_coding([0.0, 0.0], [1.0, 1.0], n_tilings=2, tiles_per_dim=3)
+    assert isinstance(features, FeatureKernel) and features.n_active == 2

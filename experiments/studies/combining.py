@@ -50,7 +50,7 @@ from advice.validation import check_choice, check_int, check_names, check_number
 from envs import GridWorldEnv
 from envs.cart_pole import CartPoleEnv
 from envs.cart_pole_plugins import CART_POLE_VARIABLES, cart_pole_tiling
-from experiments.config import check_bounds
+from experiments.config import check_bounds, plugin_params, registered
 from experiments.plots import plot_learning_curves
 from experiments.statistics import holm, summary_table
 from experiments.store import ResultStore, atomic_write_text
@@ -76,6 +76,27 @@ SHAPED_RULES = ("sum", "weights", "switch-off")
 #: Rules of an ensemble (an :class:`EnsembleAgent`).
 ENSEMBLE_RULES = ("majority", "rank", "confidence")
 COMBINING_RULES = SHAPED_RULES + ENSEMBLE_RULES
+
+
+def check_rules(name: str, values) -> tuple[str, ...]:
+    """``values`` as distinct rules: the study's own (``switch-off``) or registered combination
+    or ensemble rules; the error of an unknown one lists them all."""
+    values = tuple(values)
+    if values and all(v in SHAPED_RULES or registered(v, "combination rule")
+                      or registered(v, "ensemble rule") for v in values):
+        return check_names(name, values, dict.fromkeys(values))
+    from advice import combinations, ensemble_rules
+
+    known = dict.fromkeys(SHAPED_RULES + tuple(combinations.ids()) + tuple(ensemble_rules.ids()))
+    return check_names(name, values, known)
+
+
+def is_ensemble_rule(rule: str) -> bool:
+    """Whether ``rule`` makes an :class:`EnsembleAgent` (an ensemble rule, not a combination
+    rule or the study's ``switch-off``)."""
+    return rule not in SHAPED_RULES and not registered(rule, "combination rule")
+
+
 ADVISOR_NAMES = {"grid": ("good", "bad", "sparse"), "cart-pole": ("lean", "centre", "static")}
 
 
@@ -88,7 +109,10 @@ class CombiningConfig:
     tasks: tuple[str, ...] = COMBINING_TASKS
     """Tasks to run: "grid", "cart-pole"."""
     rules: tuple[str, ...] = COMBINING_RULES
-    """Combination rules to compare (see the module docstring)."""
+    """Combination rules to compare (see the module docstring): the study's "switch-off", any
+    registered combination rule (advice.combinations) or ensemble rule (advice.ensemble_rules)."""
+    rule_params: tuple[str, ...] = ()
+    """Parameters of plugin rules, "ID:KEY=VALUE" items ("linear:weights=0.5;0.5")."""
     method: str = "dynamic-pb-vf"
     """Shaping method of the signal advisors (any registered method that reads a signal)."""
     switch_off_after: int = 20
@@ -153,7 +177,9 @@ class CombiningConfig:
         for name in ("tasks", "rules", "cp_tiling", "grid_advisors", "cp_advisors"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         check_names("tasks", self.tasks, COMBINING_TASKS)
-        check_names("rules", self.rules, COMBINING_RULES)
+        check_rules("rules", self.rules)
+        object.__setattr__(self, "rule_params", tuple(self.rule_params))
+        plugin_params("rule_params", self.rule_params, ("combination rule", "ensemble rule"))
         check_names("grid_advisors", self.grid_advisors, ADVISOR_NAMES["grid"])
         check_names("cp_advisors", self.cp_advisors, ADVISOR_NAMES["cart-pole"])
         from advice import methods
@@ -269,9 +295,11 @@ def make_condition(config: CombiningConfig, task: str, condition: str):
         common["lam"] = config.cp_lam
     weight = Weight.off_after(config.switch_off_after) if rule == "switch-off" else 1.0
     advisors = [_advisor(config, task, n, weight) for n in names]
-    if rule in ENSEMBLE_RULES:
-        params = ({"single_tiling": config.grid_confidence}
-                  if rule == "confidence" and task == "grid" else None)
+    params = plugin_params("rule_params", config.rule_params,
+                           ("combination rule", "ensemble rule")).get(rule)
+    if is_ensemble_rule(rule):
+        if rule == "confidence" and task == "grid":
+            params = {"single_tiling": config.grid_confidence, **(params or {})}
         agent = EnsembleAgent(n_actions, features, advisors, rule=rule, rule_params=params,
                               learning=config.ensemble_learning,
                               unshaped=config.ensemble_unshaped, **common)
@@ -279,8 +307,11 @@ def make_condition(config: CombiningConfig, task: str, condition: str):
         agent = SarsaAgent(n_actions, features, advisors, combination="weights",
                            combination_params={"weights": [1.0 / len(names)] * len(names)},
                            **common)
-    else:
+    elif rule in SHAPED_RULES:
         agent = SarsaAgent(n_actions, features, advisors, **common)
+    else:
+        agent = SarsaAgent(n_actions, features, advisors, combination=rule,
+                           combination_params=params, **common)
     return agent, env
 
 
@@ -344,8 +375,9 @@ def plot_conditions(frame: pd.DataFrame, path, title: str, lower_is_better: bool
     y = np.arange(len(conditions))[::-1]
     rules = [c.split(" / ")[1] if " / " in c else "alone" if "alone" in c else "base"
              for c in conditions]
-    palette = dict(zip(("base", "alone") + COMBINING_RULES,
-                       [f"C{i}" for i in range(2 + len(COMBINING_RULES))], strict=True))
+    shown = ("base", "alone") + COMBINING_RULES
+    shown += tuple(r for r in dict.fromkeys(rules) if r not in shown)
+    palette = {r: f"C{i % 10}" for i, r in enumerate(shown)}
     for rule in dict.fromkeys(rules):
         k = [i for i, r in enumerate(rules) if r == rule]
         ax.errorbar(means[k], y[k], xerr=half[k], fmt="o", color=palette[rule], label=rule,

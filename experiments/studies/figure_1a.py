@@ -18,7 +18,7 @@ from advice.advisor import variant_advisors
 from advice.schedules import EVERY, FORMS
 from advice.validation import check_choice, check_int, check_number
 from envs import GridWorldEnv
-from experiments.config import check_bounds, check_methods, check_plugin
+from experiments.config import check_bounds, check_methods, check_plugin, plugin_params
 from experiments.labels import method_labels, relabel
 from experiments.plots import plot_learning_curves
 from experiments.statistics import findings, paired_tests, summary_table
@@ -76,6 +76,11 @@ class GridFigureConfig:
     """Advice signal of the methods that read one, any registered (the paper's right/down)."""
     potential: str = "grid/x-plus-y-v0"
     """State potential of the methods that read one (static PB), any registered."""
+    method_params: tuple[str, ...] = ()
+    """Parameters of the variants' methods, "ID:KEY=VALUE" items ("pies:phi_epsilon=0.05"; a
+    list's items joined by ";"), for any registered method."""
+    combination: str = "sum"
+    """How a variant's advisors combine: any registered combination rule (advice.combinations)."""
     seed: int = 0
     """Root seed; run i of every variant uses the i-th spawned SeedSequence."""
 
@@ -99,6 +104,9 @@ class GridFigureConfig:
         object.__setattr__(self, "variants", check_methods("variants", self.variants))
         check_plugin("signal", self.signal, "signal")
         check_plugin("potential", self.potential, "potential")
+        object.__setattr__(self, "method_params", tuple(self.method_params))
+        plugin_params("method_params", self.method_params, ("method",))
+        check_plugin("combination", self.combination, "combination rule")
         check_bounds(self)
 
 
@@ -113,6 +121,8 @@ def grid_advisors(variant: str, config: GridFigureConfig) -> list[Advisor]:
     return variant_advisors(
         variant, config.signal, config.potential, config.static_scale,
         config.xi_episodes, c=config.c, beta=config.beta, nu=config.nu,
+        method_params=plugin_params("method_params", config.method_params, ("method",)).get(
+            variant),
     )
 
 
@@ -128,6 +138,7 @@ def run_grid_variant(variant: str, config: GridFigureConfig, progress=None) -> p
         epsilon=config.epsilon,
         alpha=StepSize(config.alpha, config.tau, config.alpha_every, config.alpha_form),
         seed=np.random.SeedSequence(config.seed).spawn(config.runs),
+        combination=config.combination,
     )
     log = agent.run(env, config.episodes, progress=progress)
     return log.to_frame(variant=variant)

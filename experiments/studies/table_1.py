@@ -28,7 +28,7 @@ from advice.features import FeatureKernel
 from advice.validation import check_choice, check_gammas, check_int, check_number
 from envs.cart_pole import INTEGRATORS, CartPoleEnv
 from envs.cart_pole_plugins import CART_POLE_RANGES, CART_POLE_VARIABLES, cart_pole_tiling
-from experiments.config import check_bounds, check_methods, check_plugin
+from experiments.config import check_bounds, check_methods, check_plugin, plugin_params
 from experiments.labels import method_labels, relabel
 from experiments.parallel import run_tasks
 from experiments.plots import plot_learning_curves
@@ -137,6 +137,11 @@ class CartPoleConfig:
     """Advice signal of the methods that read one, any registered (the paper's lean advice)."""
     potential: str = "cart-pole/angle-squared-v0"
     """State potential of the methods that read one (static PB: −ξ²), any registered."""
+    method_params: tuple[str, ...] = ()
+    """Parameters of the variants' methods, "ID:KEY=VALUE" items ("pies:phi_epsilon=0.05"; a
+    list's items joined by ";"), for any registered method."""
+    combination: str = "sum"
+    """How a variant's advisors combine: any registered combination rule (advice.combinations)."""
 
     def __post_init__(self):
         check_int("runs", self.runs, low=1)
@@ -144,6 +149,9 @@ class CartPoleConfig:
         object.__setattr__(self, "variants", check_methods("variants", self.variants))
         check_plugin("signal", self.signal, "signal")
         check_plugin("potential", self.potential, "potential")
+        object.__setattr__(self, "method_params", tuple(self.method_params))
+        plugin_params("method_params", self.method_params, ("method",))
+        check_plugin("combination", self.combination, "combination rule")
         object.__setattr__(
             self, "best_gammas", check_gammas("best_gammas", self.best_gammas, self.variants)
         )
@@ -225,6 +233,8 @@ def cart_pole_advisors(variant: str, config: CartPoleConfig) -> list[Advisor]:
     return variant_advisors(
         variant, config.signal, config.potential, config.static_scale,
         config.xi_episodes, c=config.c, beta=config.beta, lam=config.phi_lambda,
+        method_params=plugin_params("method_params", config.method_params, ("method",)).get(
+            variant),
     )
 
 
@@ -261,6 +271,7 @@ def cart_pole_agent(
         traces=config.traces,
         threads=threads,
         seed=np.random.SeedSequence(config.seed).spawn(runs),
+        combination=config.combination,
     )
 
 
