@@ -189,11 +189,19 @@ def _on_invalid(args) -> str:
     return "skip" if args.skip_invalid else "raise"
 
 
+def _variants(args) -> list[str] | None:
+    """``--variants A,B,...`` as a list of ids (None: every variant)."""
+    if args.variants is None:
+        return None
+    return [v.strip() for v in args.variants.split(",") if v.strip()]
+
+
 def _report(args) -> int:
     from experiments.report import report_results
 
     print(report_results(args.directory, out=args.out, value=args.value, score=args.score,
-                         better=args.better, reps=args.reps, on_invalid=_on_invalid(args)))
+                         better=args.better, reps=args.reps, on_invalid=_on_invalid(args),
+                         variants=_variants(args)))
     print(f"Report written to {args.out or args.directory}/ (report.md, report.tex, report.csv, "
           "report-tests.csv, report-aggregates.csv, report-improvement.csv, "
           "report-effects.csv, report-profiles.csv).")
@@ -206,7 +214,8 @@ def _plot(args) -> int:
     for path in plot_results(args.directory, out=args.out, value=args.value, logy=args.logy,
                              score=args.score, better=args.better, reps=args.reps,
                              on_invalid=_on_invalid(args), smooth=args.smooth,
-                             confidence=args.confidence, fmt=args.format):
+                             confidence=args.confidence, fmt=args.format,
+                             variants=_variants(args)):
         print(f"Figure written to {path}")
     return 0
 
@@ -387,6 +396,9 @@ def main(argv=None) -> int:
         p.add_argument("--skip-invalid", action="store_true",
                        help="leave out, with a warning, records that do not verify, are not "
                        "the directory's or are missing (default: refuse the directory)")
+        p.add_argument("--variants", default=None, metavar="A,B,...",
+                       help="only these variants, by the ids the records name them with "
+                       "(default: all)")
         if command == "plot":
             p.add_argument("--logy", action="store_true", help="logarithmic value axes")
             p.add_argument("--smooth", type=_positive_int("smooth"), default=10,

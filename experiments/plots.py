@@ -25,6 +25,7 @@ __all__ = [
     "plot_distribution",
     "plot_importance",
     "plot_improvement",
+    "plot_improvement_against",
     "plot_learning_curves",
     "plot_points",
     "plot_profiles",
@@ -67,11 +68,15 @@ def plot_learning_curves(
         ValueError: As :func:`experiments.statistics.learning_curves`.
     """
     curves = learning_curves(df, value=value, smooth=smooth, confidence=confidence)
-    fig = Figure(figsize=(7.0, 4.5), layout="constrained")
+    n = curves["variant"].nunique()
+    columns = -(-n // LEGEND_ROWS) if n > MANY_LINES else 0
+    fig = Figure(figsize=(7.0 + 3.2 * columns, max(4.5, 0.16 * min(n, LEGEND_ROWS) + 1.0)),
+                 layout="constrained")
     ax = fig.add_subplot()
-    for variant, curve in curves.groupby("variant", sort=False):
+    for k, (variant, curve) in enumerate(curves.groupby("variant", sort=False)):
         x = curve["episode"].to_numpy() + 1
-        (line,) = ax.plot(x, curve["mean"].to_numpy(), label=str(variant), linewidth=1.5)
+        (line,) = ax.plot(x, curve["mean"].to_numpy(), label=str(variant), linewidth=1.5,
+                          **_line_style(k))
         ax.fill_between(
             x,
             curve["lower"].to_numpy(),
@@ -86,7 +91,7 @@ def plot_learning_curves(
         ax.set_yscale("log")
     if title is not None:
         ax.set_title(title)
-    ax.legend(loc="best", frameon=False)
+    _legend(ax, n)
     ax.grid(True, alpha=0.3)
     save_figure(fig, path, dpi)
     return fig
@@ -190,6 +195,26 @@ def plot_points(
 # ----------------------------------------------------------------------------- aggregates
 
 
+#: Past this many lines in one axes, the legend goes beside it, in columns of
+#: :data:`LEGEND_ROWS`, and the lines repeat the ten colours with other dash patterns.
+MANY_LINES = 8
+LEGEND_ROWS = 30
+
+
+def _line_style(k: int) -> dict:
+    """Line ``k``'s colour and dashes: ten colours, then the same with other dashes."""
+    return {"color": f"C{k % 10}", "linestyle": ("-", "--", ":", "-.")[(k // 10) % 4]}
+
+
+def _legend(ax, n: int, fontsize: str | None = None) -> None:
+    """The legend of ``n`` lines: inside the axes, or beside it when there are many."""
+    if n > MANY_LINES:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False,
+                  fontsize="x-small", ncol=-(-n // LEGEND_ROWS))
+    else:
+        ax.legend(loc="best", frameon=False, fontsize=fontsize)
+
+
 def _panel_items(df: pd.DataFrame):
     """(title, rows) per panel: the ``panel`` column's values in order, or one untitled."""
     if "panel" not in df.columns:
@@ -265,11 +290,15 @@ def plot_profiles(
         The figure: one line per variant and panel, its band the stratified bootstrap interval.
     """
     items = _panel_items(profiles)
-    fig, axes = _panel_axes(len(items))
+    n = max(rows["variant"].nunique() for _, rows in items)
+    columns = -(-n // LEGEND_ROWS) if n > MANY_LINES else 0
+    fig, axes = _panel_axes(len(items), width=4.6 + 3.2 * columns,
+                            height=max(3.6, 0.16 * min(n, LEGEND_ROWS) + 1.0))
     word = "above" if better == "higher" else "below"
     for ax, (panel, rows) in zip(axes, items, strict=True):
-        for variant, curve in rows.groupby("variant", sort=False):
-            (line,) = ax.plot(curve["tau"], curve["fraction"], label=str(variant), linewidth=1.5)
+        for k, (variant, curve) in enumerate(rows.groupby("variant", sort=False)):
+            (line,) = ax.plot(curve["tau"], curve["fraction"], label=str(variant), linewidth=1.5,
+                              **_line_style(k))
             ax.fill_between(curve["tau"], curve["low"], curve["high"], color=line.get_color(),
                             alpha=0.2, linewidth=0)
         ax.set_xlabel(xlabel)
@@ -280,7 +309,7 @@ def plot_profiles(
         ax.grid(True, alpha=0.3)
         if panel is not None:
             ax.set_title(panel, fontsize="medium")
-        ax.legend(loc="best", frameon=False, fontsize="small")
+        _legend(ax, rows["variant"].nunique(), fontsize="small")
     return _finish(fig, title, path, dpi)
 
 
@@ -325,6 +354,48 @@ def plot_improvement(
             ax.set_title(panel, fontsize="medium")
     if image is not None:
         fig.colorbar(image, ax=axes, label="P(X better than Y)", shrink=0.8)
+    return _finish(fig, title, path, dpi)
+
+
+def plot_improvement_against(
+    improvement: pd.DataFrame,
+    reference: str,
+    path: str | os.PathLike[str] | None = None,
+    title: str | None = None,
+    dpi: int = 150,
+) -> Figure:
+    """Each variant's probability of improvement over one ``reference`` variant, with its
+    interval: one row per variant, so that the figure grows with the variants, not with their
+    square (what :func:`plot_improvement`'s matrix does).
+
+    Args:
+        improvement: :func:`experiments.aggregates.probability_of_improvement` (it needs the
+            pairs (X, ``reference``)), with an optional ``panel`` column.
+        reference: The variant every other is compared with (Y).
+        path, title, dpi: As :func:`plot_profiles`.
+
+    Raises:
+        ValueError: no pair has ``reference`` as Y (the message lists the variants).
+    """
+    rows_of = [(panel, rows[rows["y"] == reference]) for panel, rows in
+               _panel_items(improvement)]
+    if not any(len(rows) for _, rows in rows_of):
+        known = ", ".join(map(str, pd.unique(improvement["y"])))
+        raise ValueError(f"reference: no variant is compared with {reference!r}; the "
+                         f"variants: {known}")
+    n = max(len(rows) for _, rows in rows_of)
+    fig, axes = _panel_axes(len(rows_of), width=7.5, height=0.26 * n + 1.4)
+    for ax, (panel, rows) in zip(axes, rows_of, strict=True):
+        y = np.arange(len(rows))[::-1]
+        p = rows["probability"].to_numpy(float)
+        err = np.vstack([p - rows["low"].to_numpy(float), rows["high"].to_numpy(float) - p])
+        ax.errorbar(p, y, xerr=err, fmt="o", color="C3", capsize=2, markersize=3)
+        ax.axvline(0.5, color="0.6", lw=0.8, ls="--")
+        ax.set_yticks(y, [str(v) for v in rows["x"]], fontsize="x-small")
+        ax.set_xlim(0.0, 1.0)
+        ax.set_xlabel(f"P(X better than {reference})")
+        if panel is not None:
+            ax.set_title(panel, fontsize="medium")
     return _finish(fig, title, path, dpi)
 
 

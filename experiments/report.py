@@ -42,6 +42,7 @@ from experiments.plots import (
     figure_format,
     plot_distribution,
     plot_improvement,
+    plot_improvement_against,
     plot_learning_curves,
     plot_points,
     plot_profiles,
@@ -52,12 +53,15 @@ from experiments.store import atomic_write_text, load_results
 from experiments.tables import format_mean_se, team_frame, to_markdown
 
 __all__ = [
+    "MATRIX_VARIANTS",
     "MEASURES",
     "NOT_CONDITIONS",
     "aggregate_results",
+    "declared_tests",
     "default_better",
     "plot_results",
     "prepare_results",
+    "reference_variant",
     "report_results",
     "variant_labels",
 ]
@@ -92,7 +96,8 @@ def _sweep_grid(manifest: dict, path) -> list:
     return grid
 
 
-def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "raise"):
+def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "raise",
+                    variants=None):
     """A result directory's tidy frame, ready for the statistics, and its condition columns.
 
     The variants are labelled as the directory's result labels them (:func:`variant_labels`).
@@ -110,6 +115,7 @@ def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "r
         value: The measure (``steps``, ``return``, ``shaping``).
         on_invalid: Records that do not verify, are not the directory's or are missing:
             "raise" or "skip" them with a warning (:func:`experiments.store.load_results`).
+        variants: Only these variants (their ids, as the records name them); None: all.
 
     Returns:
         ``(frame, groups, manifest)``: the frame with columns groups, ``variant``, ``run``,
@@ -122,6 +128,9 @@ def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "r
     """
     frame = load_results(path, on_invalid=on_invalid)
     manifest = dict(frame.attrs)
+    if variants is not None:
+        frame = _only_variants(frame, variants, path)
+    manifest["variant_ids"] = list(dict.fromkeys(frame["variant"])) if "variant" in frame else []
     frame = relabel(frame, variant_labels(manifest, frame))
     frame.attrs = dict(manifest)
     if {"run", "episode"} <= set(frame.columns):
@@ -163,6 +172,35 @@ def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "r
     for c in ("run", "episode", *measures):
         out[c] = frame[c]
     return out, groups, manifest
+
+
+def _only_variants(frame: pd.DataFrame, variants, path) -> pd.DataFrame:
+    """The rows of ``variants`` (ids); an unknown one is an error listing the directory's."""
+    variants = [variants] if isinstance(variants, str) else list(variants)
+    known = list(dict.fromkeys(frame["variant"])) if "variant" in frame.columns else []
+    unknown = [v for v in variants if v not in known]
+    if unknown or not variants:
+        raise ValueError(f"variants: {path} has no variant {', '.join(map(repr, unknown))}; "
+                         f"its variants: {', '.join(map(str, known))}")
+    out = frame[frame["variant"].isin(variants)]
+    out.attrs = dict(frame.attrs)
+    return out
+
+
+def declared_tests(manifest: dict) -> list[tuple[str, str]] | None:
+    """The tests the directory's study declares (its
+    :attr:`experiments.results.ResultSpec.comparisons`) among its variants, as pairs of
+    labels; None where it declares none (every pair of variants is then tested)."""
+    spec = spec_of_experiment(manifest.get("experiment"))
+    if spec is None or spec.comparisons is None:
+        return None
+    try:
+        config = from_dict(spec.config, manifest.get("config") or {})
+    except (ValueError, TypeError):
+        return None
+    labels = variant_labels(manifest)
+    pairs = spec.comparisons(config, manifest.get("variant_ids", []))
+    return [(labels.get(a, a), labels.get(b, b)) for a, b in pairs]
 
 
 def variant_labels(manifest: dict, frame: pd.DataFrame | None = None) -> dict[str, str]:
@@ -246,11 +284,15 @@ def _items(frame: pd.DataFrame, groups):
         yield (key if isinstance(key, tuple) else (key,)), sub
 
 
-def _report_tests(frame: pd.DataFrame, groups, value: str, paired_across: bool, alpha: float):
+def _report_tests(frame: pd.DataFrame, groups, value: str, paired_across: bool, alpha: float,
+                  declared=None):
     rows = []
+    wanted = None if declared is None else {frozenset(p) for p in declared}
     for key, sub in _items(frame, groups):
         if sub["variant"].nunique() >= 2 and sub["run"].nunique() >= 2:
             for r in paired_tests(sub, value=value).itertuples(index=False):
+                if wanted is not None and frozenset((r.variant_a, r.variant_b)) not in wanted:
+                    continue
                 rows.append({"comparison": "variants", "at": _label(groups, key),
                              "a": r.variant_a, "b": r.variant_b, "test": "paired t",
                              "of": f"per-run sum of {value}", "mean_diff": r.mean_diff,
@@ -326,7 +368,7 @@ def _tagged(table: pd.DataFrame, groups, key) -> pd.DataFrame:
 def aggregate_results(
     path: str | Path, value: str = "steps", score: str = "overall", better: str | None = None,
     confidence: float = 0.95, reps: int = 2000, seed: int = 0, log_taus: bool = False,
-    on_invalid: str = "raise",
+    on_invalid: str = "raise", variants=None,
 ) -> dict[str, pd.DataFrame]:
     """The aggregates of :mod:`experiments.aggregates` for each group of a result directory.
 
@@ -343,14 +385,14 @@ def aggregate_results(
         better: ``"higher"`` or ``"lower"``; default :func:`default_better`.
         confidence, reps, seed: Of the bootstrap intervals.
         log_taus: The profiles' thresholds evenly spaced on a log scale (if all scores > 0).
-        on_invalid: As in :func:`report_results`.
+        on_invalid, variants: As in :func:`report_results`.
 
     Returns:
         ``{"scores", "aggregates", "improvement", "effects", "profiles"}``, each a frame with
         the group columns first (see the functions of :mod:`experiments.aggregates`), and
         ``"better"``: a one-row frame holding the direction used.
     """
-    frame, groups, manifest = prepare_results(path, value, on_invalid)
+    frame, groups, manifest = prepare_results(path, value, on_invalid, variants)
     window = window_spec(score)
     better = default_better(manifest, value) if better is None else better
     parts: dict[str, list] = {k: [] for k in ("scores", "aggregates", "improvement", "effects",
@@ -428,7 +470,7 @@ def _shown_aggregates(agg: dict, groups) -> dict[str, pd.DataFrame]:
 def report_results(
     path: str | Path, out: str | Path | None = None, value: str = "steps", windows=None,
     alpha: float = 0.05, score: str = "overall", better: str | None = None,
-    reps: int = 2000, seed: int = 0, on_invalid: str = "raise",
+    reps: int = 2000, seed: int = 0, on_invalid: str = "raise", variants=None,
 ) -> str:
     """Write the tables and tests of any result directory: ``report.md``, ``report.tex``,
     ``report.csv``, ``report-tests.csv`` and the aggregates' CSVs.
@@ -438,8 +480,11 @@ def report_results(
     (:func:`experiments.statistics.summary_table`). ``report-tests.csv`` holds the paired
     t-tests between the variants of each group on per-run sums (the paper's test), and between
     the groups (sweep points) for each variant on per-run means: paired t where the runs share
-    their seeds, Welch's t where a point changes ``seed`` or ``runs``. ``p_holm`` is Holm's
-    adjustment over all tests of the report, and ``significant`` is ``p_holm < alpha``.
+    their seeds, Welch's t where a point changes ``seed`` or ``runs``. A study that declares
+    its tests (:attr:`experiments.results.ResultSpec.comparisons`: the combining study's each
+    condition against the base learner and each rule against the sum) gets those between its
+    variants, not every pair. ``p_holm`` is Holm's adjustment over all tests of the report,
+    and ``significant`` is ``p_holm < alpha``; the report says how many there are.
 
     Beside them, the aggregates of :func:`aggregate_results` on each run's mean over the
     ``score`` window: ``report-aggregates.csv`` (IQM and mean, stratified bootstrap 95%
@@ -462,11 +507,12 @@ def report_results(
         on_invalid: "raise" (default) refuses a directory with a record that does not verify,
             is not the directory's or is missing; "skip" leaves such records out with a
             warning (:func:`experiments.store.load_results`).
+        variants: Only these variants (ids, as the records name them); None: all.
 
     Returns:
         The markdown text of ``report.md``.
     """
-    frame, groups, manifest = prepare_results(path, value, on_invalid)
+    frame, groups, manifest = prepare_results(path, value, on_invalid, variants)
     out = Path(path if out is None else out)
     config = manifest.get("config") or {}
     experiment = manifest.get("experiment") or "result"
@@ -495,10 +541,11 @@ def report_results(
         tables.append(_tagged(table, groups, key))
     summary = pd.concat(tables, ignore_index=True)
     atomic_write_text(out / "report.csv", summary.to_csv(index=False))
-    tests = _report_tests(frame, groups, value, paired, alpha)
+    declared = declared_tests(manifest)
+    tests = _report_tests(frame, groups, value, paired, alpha, declared)
     atomic_write_text(out / "report-tests.csv", tests.to_csv(index=False))
     agg = aggregate_results(path, value=value, score=score, better=better, reps=reps, seed=seed,
-                            on_invalid=on_invalid)
+                            on_invalid=on_invalid, variants=variants)
     better = agg["better"]["better"].item()
     for name in ("aggregates", "improvement", "effects", "profiles"):
         atomic_write_text(out / f"report-{name}.csv", agg[name].to_csv(index=False))
@@ -556,7 +603,9 @@ def report_results(
         parts += [f"({manifest['other_rows']} rows of records without run and episode left "
                   "out.)", ""]
     if len(tests):
-        parts += [f"p (Holm): Holm's adjustment over all {len(tests)} tests; "
+        which = (f"the {len(tests)} tests the study declares" if declared is not None
+                 else f"all {len(tests)} tests")
+        parts += [f"p (Holm): Holm's adjustment over {which}; "
                   f"{int(tests.significant.sum())} significant at {alpha:g}.", ""]
     else:
         parts += ["(No tests: they need two runs and two variants or points to compare.)", ""]
@@ -564,6 +613,22 @@ def report_results(
     atomic_write_text(out / "report.md", text)
     atomic_write_text(out / "report.tex", "\n".join(latex))
     return text
+
+
+#: Above this many variants, ``advice plot`` shows each against a reference, not a matrix.
+MATRIX_VARIANTS = 8
+
+
+def reference_variant(frame: pd.DataFrame, manifest: dict) -> str:
+    """The variant the others are shown against: the base learner, else the one the study's
+    declared tests compare with most, else the first."""
+    shown = list(dict.fromkeys(frame["variant"].astype(str)))
+    base = variant_labels(manifest).get("base", "base")
+    if "base" in manifest.get("variant_ids", []) and base in shown:
+        return base
+    declared = declared_tests(manifest) or []
+    counts = pd.Series([b for _, b in declared if b in shown], dtype=object).value_counts()
+    return str(counts.index[0]) if len(counts) else shown[0]
 
 
 def _fmt_grid(value) -> str:
@@ -578,6 +643,7 @@ def plot_results(
     path: str | Path, out: str | Path | None = None, value: str = "steps", logy: bool = False,
     score: str = "overall", better: str | None = None, reps: int = 2000, seed: int = 0,
     on_invalid: str = "raise", smooth: int = 10, confidence: float = 0.95, fmt: str = "png",
+    variants=None,
 ) -> list[Path]:
     """Write the figures of any result directory: ``curves.png``, ``profiles.png``,
     ``distribution.png``, ``improvement.png`` (two variants or more) and, where it has more
@@ -596,14 +662,18 @@ def plot_results(
     (:func:`experiments.plots.plot_distribution`). ``logy`` makes the value axes logarithmic:
     the curves' and points' y, the profiles' τ and the distribution's y.
 
-    ``on_invalid`` as in :func:`report_results`.
+    With more than :data:`MATRIX_VARIANTS` variants, ``improvement.png`` shows each variant
+    against a reference (the first variant: the base learner in the studies) instead of the
+    full matrix (:func:`experiments.plots.plot_improvement_against`).
+
+    ``on_invalid`` and ``variants`` as in :func:`report_results`.
 
     Returns:
         The paths written.
     """
     figure_format(f"figure.{fmt}")  # a format this writes, before any work
     check_fraction("confidence", confidence)
-    frame, groups, manifest = prepare_results(path, value, on_invalid)
+    frame, groups, manifest = prepare_results(path, value, on_invalid, variants)
     out = Path(path if out is None else out)
     config = manifest.get("config") or {}
     experiment = manifest.get("experiment")
@@ -634,7 +704,7 @@ def plot_results(
                     ylabel=f"mean {value} per episode")
     agg = aggregate_results(path, value=value, score=score, better=better, reps=reps,
                             seed=seed, log_taus=logy, on_invalid=on_invalid,
-                            confidence=confidence)
+                            confidence=confidence, variants=variants)
     better = agg["better"]["better"].item()
 
     def panels(table: pd.DataFrame) -> pd.DataFrame:
@@ -654,9 +724,14 @@ def plot_results(
                       title=f"{name}: every run's {what}", seed=seed, logy=logy)
     if len(agg["improvement"]):
         written.append(out / f"improvement.{fmt}")
-        plot_improvement(panels(agg["improvement"]), path=written[-1],
-                         title=f"{name}: probability of improvement, {what}, {better} is "
-                         f"better ({level} intervals)")
+        improvement = panels(agg["improvement"])
+        title = (f"{name}: probability of improvement, {what}, {better} is better ({level} "
+                 "intervals)")
+        if frame["variant"].nunique() > MATRIX_VARIANTS:
+            plot_improvement_against(improvement, reference_variant(frame, manifest),
+                                     path=written[-1], title=title)
+        else:
+            plot_improvement(improvement, path=written[-1], title=title)
     if advisor_columns(frame.columns):
         written.append(out / f"advisors.{fmt}")
         plot_advisors(curves, path=written[-1], title=f"{name}: per advisor")

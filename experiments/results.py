@@ -17,7 +17,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -70,6 +70,9 @@ class ResultSpec:
         presets: Other shipped configs, chosen with ``--preset NAME``: name -> file.
         longer_is_better: Longer episodes are better (the cart-pole balances), for the
             direction of the aggregates and of tuning.
+        comparisons: ``comparisons(config, variants) -> [(a, b), ...]``: the tests the study
+            declares among the variant ids of a directory (its comparison groups), which
+            ``advice report`` runs and Holm-adjusts over; None: every pair of variants.
         experiment: The name its records are stored under (a manifest's ``experiment``), if
             not ``name``.
     """
@@ -83,6 +86,7 @@ class ResultSpec:
     presets: Mapping[str, str] = field(default_factory=lambda: MappingProxyType({}))
     longer_is_better: bool = False
     experiment: str | None = None
+    comparisons: Callable[[Any, Sequence[str]], list[tuple[str, str]]] | None = None
 
     @property
     def target(self) -> str:
@@ -261,4 +265,4 @@ _spec("preferences", preferences.PreferenceConfig, "preferences.toml",
 _spec("nu-sweep", nu_sweep.SparseAdviceConfig, "nu-sweep.toml", nu_sweep.run_nu_sweep,
       nu_sweep.report_nu_sweep, nu_sweep.labels)
 _spec("combining", combining.CombiningConfig, "combining.toml", combining.run_combining,
-      combining.report_combining, combining.labels)
+      combining.report_combining, combining.labels, comparisons=combining.comparisons)

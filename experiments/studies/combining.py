@@ -63,6 +63,8 @@ __all__ = [
     "CombiningConfig",
     "combining_conditions",
     "combining_tests",
+    "comparisons",
+    "declared_pairs",
     "labels",
     "make_condition",
     "report_combining",
@@ -331,6 +333,25 @@ def run_condition(config: CombiningConfig, task: str, condition: str, progress=N
     return frame, seconds
 
 
+def declared_pairs(conditions) -> list[tuple[str, str]]:
+    """The tests the study declares among ``conditions``: each condition against ``base``, and
+    each rule against ``sum`` on the same advisors, as ``(a, b)`` pairs."""
+    conditions = list(conditions)
+    pairs = [(c, "base") for c in conditions if c != "base" and "base" in conditions]
+    for c in conditions:
+        if " / " in c and not c.endswith(" / sum"):
+            ref = c.split(" / ")[0] + " / sum"
+            if ref in conditions:
+                pairs.append((c, ref))
+    return pairs
+
+
+def comparisons(config: CombiningConfig, variants) -> list[tuple[str, str]]:
+    """The study's declared tests among the conditions ``variants`` (ids) of a directory
+    (:attr:`experiments.results.ResultSpec.comparisons`): :func:`declared_pairs`."""
+    return declared_pairs(variants)
+
+
 def combining_tests(frame: pd.DataFrame, rules=COMBINING_RULES) -> pd.DataFrame:
     """Paired t-tests on per-run sums of steps: each condition against ``base``, and each rule
     against ``sum`` on the same advisors; p Holm-adjusted over all of them (``p_holm``).
@@ -340,13 +361,7 @@ def combining_tests(frame: pd.DataFrame, rules=COMBINING_RULES) -> pd.DataFrame:
         ``t``, ``p``, ``p_holm``, ``n``.
     """
     sums = frame.groupby(["variant", "run"], sort=False)["steps"].sum().unstack("run")
-    conditions = list(dict.fromkeys(frame["variant"]))
-    pairs = [(c, "base") for c in conditions if c != "base" and "base" in conditions]
-    for c in conditions:
-        if " / " in c and not c.endswith(" / sum"):
-            ref = c.split(" / ")[0] + " / sum"
-            if ref in conditions:
-                pairs.append((c, ref))
+    pairs = declared_pairs(list(dict.fromkeys(frame["variant"])))
     rows = []
     for a, b in pairs:
         d = (sums.loc[a] - sums.loc[b]).to_numpy(float)
