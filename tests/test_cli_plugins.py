@@ -133,3 +133,14 @@ def test_tile_coding_is_callable_as_the_docs_write_it():
 
     features = tile_coding([0.0, 0.0], [1.0, 1.0], n_tilings=2, tiles_per_dim=3)
     assert isinstance(features, FeatureKernel) and features.n_active == 2
+
+
+def test_the_multi_agent_studies_take_any_registered_method():
+    from experiments.studies.multi_cart_pole import MultiCartPoleConfig
+    from experiments.studies.multi_grid import MultiGridConfig
+
+    assert MultiGridConfig(variants=("look-back",)).variants == ("look-back",)
+    config = MultiCartPoleConfig(variants=("look-back",), gammas=(0.9,))
+    assert config.variants == ("look-back",)
+    with pytest.raises(ConfigError, match=r"variants: unknown variant 'look-bak' \(did you"):
+        from_dict(MultiGridConfig, {"variants": ["look-bak"]})

@@ -14,9 +14,9 @@ from pathlib import Path
 import pandas as pd
 
 from advice import StepSize
-from advice.validation import check_choice, check_gammas, check_int, check_names
+from advice.validation import check_choice, check_gammas, check_int
 from envs.multi_cart_pole import MultiCartPoleVectorEnv
-from experiments.config import check_bounds
+from experiments.config import check_bounds, check_methods
 from experiments.labels import method_labels
 from experiments.store import ResultStore
 from experiments.studies.multi_agent import (
@@ -59,7 +59,8 @@ class MultiCartPoleConfig:
     n_agents: int = 2
     """Number of agents pushing the cart (≥ 1); the cart feels the sum of their pushes."""
     variants: tuple[str, ...] = STUDY_VARIANTS
-    """Shaping methods to compare (the grid study's: the lean rule's variants and the base)."""
+    """Shaping methods to compare, any registered (default the grid study's: the lean rule's
+    variants and the base)."""
     gammas: tuple[float, ...] = (_CART.base_gamma,) * len(STUDY_VARIANTS)
     """γ of each variant, in the order of ``variants`` (all 0.8: Table 1's fixed-γ column, the
     base learner's best γ, so the paired tests compare methods, not discounts)."""
@@ -110,8 +111,7 @@ class MultiCartPoleConfig:
 
     def __post_init__(self):
         check_int("n_agents", self.n_agents, low=1)
-        object.__setattr__(self, "variants", check_names(
-            "variants", self.variants, MULTI_CART_POLE_VARIANTS, "variant"))
+        object.__setattr__(self, "variants", check_methods("variants", self.variants))
         object.__setattr__(self, "tiling", tuple(self.tiling))
         object.__setattr__(self, "gammas", check_gammas("gammas", self.gammas, self.variants))
         check_choice("advised", self.advised, ADVISED)
@@ -145,7 +145,7 @@ def run_multi_cart_pole_task(
     config: MultiCartPoleConfig, variant: str, gamma: float, progress: bool | None = False
 ) -> pd.DataFrame:
     """Run one variant at one γ for all runs on the multi-agent cart-pole; per-agent frame."""
-    check_choice("variant", variant, MULTI_CART_POLE_VARIANTS)
+    check_methods("variant", (variant,))
     venv = config.env()
     learners = independent_learners(
         venv.possible_agents,

@@ -14,9 +14,9 @@ from pathlib import Path
 import pandas as pd
 
 from advice import StepSize, one_hot
-from advice.validation import check_choice, check_int, check_names
+from advice.validation import check_choice, check_int
 from envs.multi_grid import MultiGridVectorEnv
-from experiments.config import check_bounds
+from experiments.config import check_bounds, check_methods
 from experiments.labels import method_labels
 from experiments.parallel import run_tasks
 from experiments.store import ResultStore
@@ -80,7 +80,8 @@ class MultiGridConfig:
     static_scale: float = _GRID.static_scale
     """Static PB only: Φ(x, y) = scale (x + y) of the agent's own cell."""
     variants: tuple[str, ...] = STUDY_VARIANTS
-    """Shaping methods to compare; each advised agent gets one advisor of that method."""
+    """Shaping methods to compare, any registered; each advised agent gets one advisor of that
+    method."""
     advised: str = "all"
     """Who gets the variant's advice: "all" agents, or "first" (agent_0 only)."""
     team_reward: bool = False
@@ -90,8 +91,7 @@ class MultiGridConfig:
 
     def __post_init__(self):
         check_int("n_agents", self.n_agents, low=1)
-        object.__setattr__(self, "variants", check_names(
-            "variants", self.variants, MULTI_GRID_VARIANTS, "variant"))
+        object.__setattr__(self, "variants", check_methods("variants", self.variants))
         check_choice("advised", self.advised, ADVISED)
         check_bool("team_reward", self.team_reward)
         check_bounds(self)  # before the shared fields' checks, which name GridFigureConfig
@@ -124,7 +124,7 @@ def run_multi_grid_variant(
     config: MultiGridConfig, variant: str, progress: bool | None = False
 ) -> pd.DataFrame:
     """Run one variant for all runs on the multi-agent grid; the tidy per-agent frame."""
-    check_choice("variant", variant, MULTI_GRID_VARIANTS)
+    check_methods("variant", (variant,))
     venv = config.env()
     learners = independent_learners(
         venv.possible_agents,
