@@ -305,7 +305,8 @@ class ParallelAdviceWrapper(BaseParallelWrapper):
     """The PettingZoo Parallel twin of :class:`AdviceWrapper`: per-agent advisors.
 
     Each agent named in ``advisors`` gets its own :class:`AdviceShaping` (its own Φ, memory and
-    episode count); the others' rewards pass unchanged.
+    episode count); the others' rewards pass unchanged. An advised agent's info holds
+    ``"shaping"`` and ``"advisor_shaping"`` as :class:`AdviceWrapper`'s does.
 
     Args:
         env: A PettingZoo ParallelEnv.
@@ -367,6 +368,7 @@ class ParallelAdviceWrapper(BaseParallelWrapper):
             self._states[agent] = state
             rewards[agent] = float(rewards[agent]) + f
             infos.setdefault(agent, {})["shaping"] = f
+            infos[agent]["advisor_shaping"] = shaping.last.copy()
             if terminated or truncations.get(agent, False):
                 shaping.end_episode()
         return obs, rewards, terminations, truncations, infos

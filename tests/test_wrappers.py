@@ -62,6 +62,12 @@ def test_pettingzoo_parallel_api_test_passes():
                                           "agent_1": [static()]},
                                     gamma=GAMMA, features=one_hot((SIZE, SIZE)))
     parallel_api_test(wrapped, num_cycles=100)
+    obs, _ = wrapped.reset(seed=0)
+    obs2, _, _, _, infos = wrapped.step({"agent_0": 1, "agent_1": 2})  # right, down
+    assert infos["agent_0"]["advisor_shaping"].tolist()[1] == 2.0  # look-back: c R†(s, right)
+    phi = {k: 0.5 * float(np.sum(v)) for k, v in obs.items()}  # Φ = (x + y)/2
+    phi2 = {k: 0.5 * float(np.sum(v)) for k, v in obs2.items()}
+    assert infos["agent_1"]["shaping"] == GAMMA * phi2["agent_1"] - phi["agent_1"]  # Eq. 7
 
 
 def test_look_back_shaping_equals_the_librarys_look_back():
