@@ -118,10 +118,10 @@ ROLES = {
     "shaping": types.float64(_STEP, types.float64, _CTX, _VIEW, _SIGNAL_FN, _POTENTIAL_FN),
     "rule_shaping": types.float64(types.float64, types.int64, types.float64, _F1),
     "rule_bias": types.float64(types.int64, _F1),
-    "env_step": types.Tuple((types.float64, types.boolean))(_F1, types.int64, _F1, _U1),
+    "env_step": types.Tuple((types.float64, types.bool_))(_F1, types.int64, _F1, _U1),
     "env_reset": types.none(_F1, _F1, _U1),
     "feat_index": types.none(_F1, _F1, _I1),
-    "feat_covers": types.boolean(_I1, types.int64),
+    "feat_covers": types.bool_(_I1, types.int64),
 }
 _FN = {role: types.FunctionType(sig) for role, sig in ROLES.items()}
 #: Where a role's arguments are other kernels (by address): the method kernels' signal and

@@ -375,10 +375,9 @@ def specialised_step(
     """
     if not slots:
         raise ValueError("specialised_step needs at least one advisor slot")
-    if rule is None:
-        from advice.combinations import SUM
-
-        rule = (SUM.shaping, SUM.bias)
+    if rule is None:  # the sum rule's kernels (advice.combinations.SUM), found by name
+        rule = (sys.modules["advice.combinations"].sum_shaping,
+                sys.modules["advice.combinations"].unit_bias)
     follow = step_kernels.count_follow if diagnostics else step_kernels.no_follow
     kernels = {"feat_index": feat_index, "feat_covers": feat_covers, "rule_shaping": rule[0],
                "rule_bias": rule[1], "follow_of": follow}
