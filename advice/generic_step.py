@@ -435,22 +435,28 @@ class GenericStep:
         return entry in self._entries
 
     def _call(self, entry: str, args: tuple) -> None:
+        known = self._entries.get(entry)
+        if known is None:
+            known = self._entries[entry] = self._compile(entry, args)
+        point, kernels, at = known
+        point(*kernels, *args[:at], self.table, *args[at + 1:])
+
+    def _compile(self, entry: str, args: tuple):
+        """``entry``'s compiled entry point for ``args`` (loaded from the cache if it is
+        there), its kernels' addresses and the position of the advisors' table in ``args``."""
         from advice import kernels
 
         given, _ = _ENTRIES[entry]
         params = [p for p in inspect.signature(getattr(kernels, entry).py_func).parameters
                   if p not in given and p not in _STEP_KERNELS]
         at = params.index("adv")
-        full = (tuple(self._given[g] for g in given) + args[:at] + (self.table,)
-                + args[at + 1:])
-        point = self._entries.get(entry)
-        if point is None:
-            dispatcher = getattr(self._module, entry + self._suffix)
-            signature = tuple(typeof(a) for a in full)
-            with _LOCK:
-                dispatcher.compile(signature)
-            point = self._entries[entry] = dispatcher.overloads[signature].entry_point
-        point(*full)
+        addresses = tuple(self._given[g] for g in given)
+        full = addresses + args[:at] + (self.table,) + args[at + 1:]
+        dispatcher = getattr(self._module, entry + self._suffix)
+        signature = tuple(typeof(a) for a in full)
+        with _LOCK:
+            dispatcher.compile(signature)
+        return dispatcher.overloads[signature].entry_point, addresses, at
 
     def run_episodes(self, *args) -> None:
         """:func:`advice.kernels.run_episodes` through the generic step."""

@@ -27,7 +27,9 @@ command line is :mod:`experiments.benchmarks.cli` (``advice benchmark``).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
 import time
 from collections.abc import Callable, Sequence
 
@@ -109,6 +111,30 @@ def make_advisors(variant: str) -> list[Advisor]:
     raise ValueError(f"unknown variant {variant!r}; known: {', '.join(VARIANTS)}")
 
 
+@contextlib.contextmanager
+def tier(jit: str):
+    """Agents built inside run the compiled step of tier ``jit`` (``ADVICE_JIT``, see
+    :mod:`advice.tiers`): the speed of long runs is the specialised step's."""
+    before = os.environ.get("ADVICE_JIT")
+    os.environ["ADVICE_JIT"] = jit
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop("ADVICE_JIT", None)
+        else:
+            os.environ["ADVICE_JIT"] = before
+
+
+def _compiled_count(agent, env) -> int:
+    """Signatures numba has compiled of the agent's ``run_episodes`` (of its tier)."""
+    if agent.jit == "generic":
+        module = agent._generic(env.kernel())._module
+        return sum(len(getattr(module, name).signatures) for name in dir(module)
+                   if name.startswith("run_episodes"))
+    return len(agent.specialised_step(env).run_episodes.signatures)
+
+
 def library_agent(
     variant: str, runs: int, size: int, seed: int, threads: int | None = None
 ) -> SarsaAgent:
@@ -138,6 +164,7 @@ def time_library(
     size: int = 20,
     seed: int = 0,
     threads: int | None = None,
+    jit: str = "specialised",
 ) -> dict:
     """Time the compiled loop on one variant, after a warm-up call.
 
@@ -148,16 +175,19 @@ def time_library(
         size: Side of the grid.
         seed: Root seed of the timed agent.
         threads: Threads of the loop (default: all cores, or ``ADVICE_THREADS``).
+        jit: The tier of compiled step timed (:mod:`advice.tiers`; ``specialised``, the
+            step of long runs, or ``generic``).
 
     Returns:
         ``steps`` (agent-steps), ``seconds``, ``rate`` (agent-steps/s), ``threads`` (used),
         ``lengths`` (the (runs, episodes) episode lengths) and ``compiled`` (whether numba
         compiled anything during the timed call, which would make the rate too low).
     """
-    _warm_up(variant, size)
-    agent = library_agent(variant, runs, size, seed, threads)
+    with tier(jit):
+        _warm_up(variant, size)
+        agent = library_agent(variant, runs, size, seed, threads)
     env = GridWorldEnv(size=size)
-    n_signatures = len(agent.specialised_step(env).run_episodes.signatures)
+    n_signatures = _compiled_count(agent, env)
     start = time.perf_counter()
     log = agent.run(env, episodes, progress=False)
     seconds = time.perf_counter() - start
@@ -168,7 +198,7 @@ def time_library(
         "rate": steps / seconds,
         "threads": agent.threads,
         "lengths": log.steps,
-        "compiled": len(agent.specialised_step(env).run_episodes.signatures) != n_signatures,
+        "compiled": _compiled_count(agent, env) != n_signatures,
     }
 
 
@@ -287,10 +317,12 @@ def run_benchmark(
     for variant in variants:
         one = time_library(variant, runs, episodes, size, seed, threads=1)
         lib = time_library(variant, runs, episodes, size, seed, threads=threads)
+        generic = time_library(variant, runs, episodes, size, seed, threads=1, jit="generic")
         base = time_baseline(variant, runs=runs, min_steps=baseline_steps, size=size, seed=seed)
         k = base["lengths"].shape[1]
         row = {
             "variant": variant,
+            "generic_1_rate": generic["rate"],
             "threads": lib["threads"],
             "library_steps": lib["steps"],
             "library_1_seconds": one["seconds"],
@@ -298,7 +330,8 @@ def run_benchmark(
             "library_1_rate": one["rate"],
             "library_n_rate": lib["rate"],
             "library_compiled": one["compiled"] or lib["compiled"],
-            "identical": bool(np.array_equal(one["lengths"], lib["lengths"])),
+            "identical": bool(np.array_equal(one["lengths"], lib["lengths"])
+                              and np.array_equal(one["lengths"], generic["lengths"])),
             "baseline_steps": base["steps"],
             "baseline_seconds": base["seconds"],
             "baseline_rate": base["rate"],
@@ -366,16 +399,17 @@ def format_table(rows: Sequence[dict]) -> str:
     """The rows as a Markdown table: rates (agent-steps/s), speed-ups, mean episode lengths."""
     n = rows[0]["threads"] if rows else "N"
     lines = [
-        f"| variant | library 1 thread | library {n} threads | baseline | speed-up 1 thread "
-        f"| speed-up {n} threads "
+        f"| variant | library 1 thread | library {n} threads | generic step, 1 thread "
+        f"| baseline | speed-up 1 thread | speed-up {n} threads "
         "| mean steps/episode ± SE over runs: baseline / library, same episodes |",
-        "|---|---:|---:|---:|---:|---:|---|",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for row in rows:
         k = row["baseline_episodes"]
         episodes = "episode 1" if k == 1 else f"episodes 1-{k}"
         lines.append(
             f"| {row['variant']} | {row['library_1_rate']:,.0f} | {row['library_n_rate']:,.0f} "
+            f"| {row['generic_1_rate']:,.0f} "
             f"| {row['baseline_rate']:,.0f} | {row['speedup_1']:.1f}x | {row['speedup_n']:.1f}x "
             f"| {row['baseline_mean_steps']:.0f} "
             f"± {_fmt_se(row['baseline_se_steps'])} / {row['library_mean_steps']:.0f} "
@@ -414,8 +448,10 @@ def time_cart_pole_library(
     max_episodes: int = 200,
     threads: int | None = None,
     config: CartPoleConfig | None = None,
+    jit: str = "specialised",
 ) -> dict:
-    """Time the compiled loop on one cart-pole variant, after a warm-up call.
+    """Time the compiled loop on one cart-pole variant, after a warm-up call (``jit``: the
+    tier timed, as :func:`time_library`).
 
     Args:
         variant: One of :data:`experiments.benchmarks.reference.CART_POLE_VARIANTS`.
@@ -434,10 +470,11 @@ def time_cart_pole_library(
     """
     config = config or CartPoleConfig()
     gamma = best_gammas(config)[variant] if gamma is None else float(gamma)
-    _cart_pole_warm_up(config, variant, gamma)
-    agent = cart_pole_library_agent(config, variant, gamma, runs, threads)
+    with tier(jit):
+        _cart_pole_warm_up(config, variant, gamma)
+        agent = cart_pole_library_agent(config, variant, gamma, runs, threads)
     env = config.env()
-    n_signatures = len(agent.specialised_step(env).run_episodes.signatures)
+    n_signatures = _compiled_count(agent, env)
     blocks = []
     steps = played = 0
     start = time.perf_counter()
@@ -456,7 +493,7 @@ def time_cart_pole_library(
         "rate": steps / seconds,
         "threads": agent.threads,
         "lengths": np.concatenate(blocks, axis=1),
-        "compiled": len(agent.specialised_step(env).run_episodes.signatures) != n_signatures,
+        "compiled": _compiled_count(agent, env) != n_signatures,
     }
 
 
@@ -533,6 +570,7 @@ def run_cart_pole_benchmark(
         )
         one = time_cart_pole_library(variant, gamma, threads=1, **kwargs)
         many = time_cart_pole_library(variant, gamma, threads=threads, **kwargs)
+        generic = time_cart_pole_library(variant, gamma, threads=1, jit="generic", **kwargs)
         base = time_cart_pole_baseline(
             variant, gamma, runs=runs, min_steps=baseline_steps, config=config
         )
@@ -546,12 +584,14 @@ def run_cart_pole_benchmark(
             "threads": many["threads"],
             "library_1_rate": one["rate"],
             "library_n_rate": many["rate"],
+            "generic_1_rate": generic["rate"],
             "library_1_seconds": one["seconds"],
             "library_n_seconds": many["seconds"],
             "library_steps": one["steps"],
             "library_episodes": one["lengths"].shape[1],
             "library_compiled": one["compiled"] or many["compiled"],
-            "identical": bool(np.array_equal(one["lengths"], many["lengths"])),
+            "identical": bool(np.array_equal(one["lengths"], many["lengths"])
+                              and np.array_equal(one["lengths"], generic["lengths"])),
             "baseline_rate": base["rate"],
             "baseline_steps": base["steps"],
             "baseline_seconds": base["seconds"],
@@ -581,14 +621,16 @@ def format_cart_pole_table(rows: Sequence[dict]) -> str:
     """The rows as a Markdown table: rates, speed-ups and both agents' mean episode lengths."""
     n = rows[0]["threads"] if rows else "N"
     lines = [
-        f"| variant | γ | library 1 thread | library {n} threads | baseline | speed-up 1 thread "
-        f"| speed-up {n} threads | mean steps/episode: baseline / library, same episodes |",
-        "|---|---:|---:|---:|---:|---:|---:|---|",
+        f"| variant | γ | library 1 thread | library {n} threads | generic step, 1 thread "
+        f"| baseline | speed-up 1 thread | speed-up {n} threads "
+        "| mean steps/episode: baseline / library, same episodes |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for row in rows:
         lines.append(
             f"| {row['variant']} | {row['gamma']:g} | {row['library_1_rate']:,.0f} "
-            f"| {row['library_n_rate']:,.0f} | {row['baseline_rate']:,.0f} "
+            f"| {row['library_n_rate']:,.0f} | {row['generic_1_rate']:,.0f} "
+            f"| {row['baseline_rate']:,.0f} "
             f"| {row['speedup_1']:.1f}x | {row['speedup_n']:.1f}x "
             f"| {row['baseline_mean_steps']:.0f} / {row['library_mean_steps']:.0f} "
             f"({_episodes(row['baseline_episodes'])}) |"
