@@ -398,8 +398,8 @@ def load_step(
 ) -> types.ModuleType:
     """The generated step module with these kernels as its globals, loaded once per process.
 
-    Named after a hash of ``salt``, the library (:func:`library_fingerprint`) and every
-    kernel's fingerprint; written to the cache folder and compiled with numba's cache, or, if
+    Named after a hash of ``salt``, the library (:func:`library_fingerprint`), every
+    kernel's fingerprint and the advisors' labels (the file's text); written to the cache folder and compiled with numba's cache, or, if
     the folder cannot be written, compiled in memory with one :class:`CacheWarning`.
 
     Args:
@@ -417,14 +417,18 @@ def load_step(
     for i, slot in enumerate(slots):
         for name in ("signal", "potential", "bias", "learn", "shaping"):
             kernels[f"{name}_{i}"] = getattr(slot, name)
+    labels = [f"advisor {i}: {s.label}" for i, s in enumerate(slots) if s.label]
     digest = hashlib.sha256(f"{salt}{library_fingerprint()}".encode())
     for name in sorted(kernels):
         digest.update(f"{name}:{kernel_fingerprint(kernels[name])}\n".encode())
+    # The labels are in the file's text: two sets of the same kernels under other names (pies
+    # and pies-on-policy) get two files, or each would rewrite the other's and numba, seeing
+    # its source change, would compile again whenever they alternate.
+    digest.update("\n".join(labels).encode())
     methods = [f"{name}_{i}" for i in range(len(slots)) for name in ("bias", "learn", "shaping")]
     for name in methods + list(inline):  # inlined into the step (kernels.py)
         kernels[name] = inlined(kernels[name])
     key = digest.hexdigest()
-    labels = [f"advisor {i}: {s.label}" for i, s in enumerate(slots) if s.label]
     return load_module(PREFIX + key[:32], lambda cache: source(key, labels, cache), kernels,
                        in_memory)
 

@@ -212,3 +212,44 @@ def test_a_fingerprint_follows_a_modules_constants():
     again = {"njit": njit, "params": params}
     exec("@njit\ndef k(x):\n    return x * params.SCALE\n", again)
     assert kernel_fingerprint(again["k"]) != one
+
+
+ALTERNATE = """
+import json, sys
+from advice import AdviceSignal, Advisor, SarsaAgent, one_hot
+from envs import GridWorldEnv
+from envs.grid_world_plugins import right_down_kernel
+
+class Good(AdviceSignal):
+    kernel = staticmethod(right_down_kernel)
+
+class Fine(AdviceSignal):
+    kernel = staticmethod(right_down_kernel)
+
+signal = {"good": Good, "fine": Fine}[sys.argv[1]]()
+agent = SarsaAgent(4, one_hot((4, 4)), [Advisor("non-pb-advice", signal=signal)], runs=1,
+                   seed=0, threads=1, jit="specialised")
+env = GridWorldEnv(size=4, max_steps=30)
+agent.run(env, 1, progress=False)
+stats = agent.specialised_step(env).run_episodes.stats
+print(json.dumps({"hits": sum(stats.cache_hits.values()),
+                  "misses": sum(stats.cache_misses.values())}))
+"""
+
+
+def test_configurations_alike_but_for_their_labels_do_not_recompile_when_they_alternate(
+        tmp_path):
+    """The same kernels under two names (the label in the generated file differs): each has
+    its own file, so running one, the other, then the first again hits numba's cache."""
+    env = {**os.environ, "ADVICE_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(name):
+        done = subprocess.run([sys.executable, "-c", ALTERNATE, name], env=env, timeout=600,
+                              capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr[-3000:]
+        return json.loads(done.stdout.strip().splitlines()[-1])
+
+    assert run("good") == {"hits": 0, "misses": 1}
+    assert run("fine") == {"hits": 0, "misses": 1}
+    assert run("good") == {"hits": 1, "misses": 0}
+    assert len(list((tmp_path / "cache").glob("advice_step_*.py"))) == 2
