@@ -252,7 +252,7 @@ def kernel_address(kernel: Any, role: str) -> int:
             "from numba import njit",
             "",
             "",
-            f"@njit(signature, cache={cache})",
+            f"@njit(cache={cache})  # compiled for `signature` once its cache is guarded",
             f"def fn({', '.join(params)}):",
             f"    return kernel({', '.join(args)})",
             "",

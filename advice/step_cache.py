@@ -56,7 +56,7 @@ __all__ = [
     "CacheWarning", "Slot", "cache_dir", "specialised_step", "kernel_fingerprint", "info",
     "clear", "combine_source", "entry_points_source", "library_fingerprint", "inlined",
     "write_module", "in_memory_module", "dispatch_source", "header_source", "load_step",
-    "load_module",
+    "load_module", "check_trusted", "guard_cache", "UntrustedCacheError",
 ]
 
 FORMAT = "advice-step-v4"  # bump when the generated source's shape changes
@@ -448,6 +448,7 @@ def load_module(name: str, source: Callable[[bool], str], kernels: dict[str, Any
             return module
         folder = cache_dir()
         try:
+            check_trusted(folder)
             path = write_module(folder, name, source(True))
         except OSError as exc:
             if not _WARNED:
@@ -466,8 +467,103 @@ def load_module(name: str, source: Callable[[bool], str], kernels: dict[str, Any
             module.__dict__.update(kernels)
             sys.modules[name] = module
             spec.loader.exec_module(module)
+            guard_cache(module)
         _MODULES[name] = module
     return module
+
+
+class UntrustedCacheError(OSError):
+    """The cache folder can be written by others: its files would be run as this user's code."""
+
+
+def check_trusted(folder: Path) -> None:
+    """Refuse a cache folder that other users can write, unless it is declared shared.
+
+    numba's cache index files are pickles, and a pickle can run any code when it is loaded: so
+    whoever can write the folder can run code as every user of it. The folder (and its
+    ``__pycache__``) must be owned by this user and writable by no one else, or
+    ``ADVICE_CACHE_SHARED=1`` must say that its writers are trusted (a cluster's shared cache).
+
+    Raises:
+        UntrustedCacheError: naming the folder and what to do.
+    """
+    if os.environ.get("ADVICE_CACHE_SHARED", "") not in ("", "0"):
+        return
+    for path in (folder, folder / "__pycache__"):
+        try:
+            info = path.stat()
+        except FileNotFoundError:
+            continue
+        others_write = info.st_mode & 0o022
+        foreign = hasattr(os, "getuid") and info.st_uid != os.getuid()
+        if others_write or foreign:
+            who = "owned by another user" if foreign else "writable by others"
+            raise UntrustedCacheError(
+                f"{path} is {who}: whoever can write it can run code as you (numba's cache "
+                "files are pickles). Use a folder only you can write (ADVICE_CACHE_DIR), or "
+                "set ADVICE_CACHE_SHARED=1 if every writer of it is trusted"
+            )
+
+
+def guard_cache(module: types.ModuleType) -> None:
+    """Make a damaged numba cache entry of ``module``'s compiled functions a recompilation.
+
+    A truncated or garbage index or data file would make numba raise (``UnpicklingError``,
+    ``EOFError``) every time the function is loaded; instead its files are removed, one
+    :class:`CacheWarning` names them and the function compiles anew (and is cached again). A
+    cache that cannot be written (a full disk) warns once and compiles in memory.
+    """
+    for value in list(vars(module).values()):
+        cache = getattr(value, "_cache", None)
+        if not isinstance(value, Dispatcher) or not hasattr(cache, "load_overload"):
+            continue
+        if getattr(cache, "_advice_guarded", False):
+            continue
+        cache.load_overload = _guarded_load(cache, cache.load_overload)
+        cache.save_overload = _guarded_save(cache, cache.save_overload)
+        cache._advice_guarded = True
+
+
+def _cache_files(cache) -> list[Path]:
+    files = cache._cache_file
+    folder = Path(files._cache_path)
+    base = files._index_name[:-len(".nbi")]
+    return [folder / files._index_name, *sorted(folder.glob(f"{base}.*.nbc"))]
+
+
+def _guarded_load(cache, load):
+    def load_overload(sig, target_context):
+        try:
+            return load(sig, target_context)
+        except Exception as exc:  # noqa: BLE001 - any damage: recompile
+            damaged = _cache_files(cache)
+            for path in damaged:
+                path.unlink(missing_ok=True)
+            warnings.warn(
+                f"a damaged step cache entry ({', '.join(str(p) for p in damaged)}: "
+                f"{type(exc).__name__}: {exc}) was removed; compiling it again",
+                CacheWarning, stacklevel=2,
+            )
+            return None
+
+    return load_overload
+
+
+def _guarded_save(cache, save):
+    def save_overload(sig, data):
+        try:
+            return save(sig, data)
+        except OSError as exc:
+            if not _WARNED:
+                _WARNED.append(True)
+                warnings.warn(
+                    f"the step cache cannot be written ({exc}); this process keeps what it "
+                    "compiled in memory only",
+                    CacheWarning, stacklevel=2,
+                )
+            return None
+
+    return save_overload
 
 
 def write_module(folder: Path, name: str, text: str) -> Path:
@@ -483,10 +579,16 @@ def write_module(folder: Path, name: str, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
+        os.chmod(tmp, 0o644)  # readable like any cache file (mkstemp's are 0600), so a
+        # folder declared shared (ADVICE_CACHE_SHARED) serves its other users
         try:
             os.link(tmp, path)  # atomic, and never replaces a file another process wrote
         except FileExistsError:
-            if path.read_text(encoding="utf-8") != text:  # a damaged file: replace it
+            try:
+                same = path.read_text(encoding="utf-8") == text
+            except (OSError, UnicodeDecodeError):  # garbage: not even text
+                same = False
+            if not same:  # a damaged file: replace it
                 os.replace(tmp, path)
         except OSError:  # no hard links on this file system
             os.replace(tmp, path)

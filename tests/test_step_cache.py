@@ -253,3 +253,76 @@ def test_configurations_alike_but_for_their_labels_do_not_recompile_when_they_al
     assert run("fine") == {"hits": 0, "misses": 1}
     assert run("good") == {"hits": 1, "misses": 0}
     assert len(list((tmp_path / "cache").glob("advice_step_*.py"))) == 2
+
+
+DAMAGE = """
+import json, sys, warnings
+from advice import Advisor, SarsaAgent, one_hot
+from advice.step_cache import CacheWarning
+from envs import GridWorldEnv
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always", CacheWarning)
+    agent = SarsaAgent(4, one_hot((4, 4)), [Advisor("non-pb-advice", signal="grid/down-v0")],
+                       runs=2, seed=3, threads=1, jit="generic")
+    log = agent.run(GridWorldEnv(size=4, max_steps=30), 2, progress=False)
+print(json.dumps({"steps": log.steps.tolist(), "q": agent.q.sum(),
+                  "warnings": [str(w.message) for w in caught
+                               if issubclass(w.category, CacheWarning)]}))
+"""
+
+
+def _damage_run(cache):
+    env = {**os.environ, "ADVICE_CACHE_DIR": str(cache)}
+    env.pop("NUMBA_CACHE_DIR", None)  # numba's files beside the generated ones, to damage
+    done = subprocess.run([sys.executable, "-c", DAMAGE], env=env, timeout=900,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("damage", ["garbage index", "truncated data", "garbage source"])
+def test_a_damaged_cache_entry_is_compiled_again_with_one_warning_naming_it(tmp_path, damage):
+    cache = tmp_path / "cache"
+    clean = _damage_run(cache)
+    assert clean["warnings"] == []
+    kernels = sorted(cache.glob("advice_fn_*.py"))
+    signal = next(p for p in kernels if "role: signal" in p.read_text())
+    if damage == "garbage source":
+        signal.write_bytes(b"\xff\xfe garbage \x00")
+    else:
+        suffix = ".nbi" if damage == "garbage index" else ".nbc"
+        target = next((cache / "__pycache__").glob(f"{signal.stem}*{suffix}"))
+        target.write_bytes(b"garbage" if suffix == ".nbi" else target.read_bytes()[:20])
+    again = _damage_run(cache)
+    assert again["steps"] == clean["steps"] and again["q"] == clean["q"]
+    if damage == "garbage source":  # rewritten from the library: nothing to warn about
+        assert again["warnings"] == [] and "role: signal" in signal.read_text()
+    else:
+        (message,) = again["warnings"]
+        assert signal.stem in message and "compiling it again" in message
+        assert _damage_run(cache)["warnings"] == []  # cached again, whole
+
+
+def test_a_cache_folder_others_can_write_is_refused_unless_declared_shared(
+        tmp_path, monkeypatch):
+    """A planted pickle in a folder others can write never runs: the folder is refused (the
+    step compiles in memory, with one warning saying why) unless ADVICE_CACHE_SHARED says its
+    writers are trusted."""
+    folder = tmp_path / "shared"
+    folder.mkdir()
+    folder.chmod(0o777)
+    planted = tmp_path / "planted"
+    monkeypatch.setenv("ADVICE_CACHE_DIR", str(folder))
+    monkeypatch.delenv("ADVICE_CACHE_SHARED", raising=False)
+    with pytest.raises(step_cache.UntrustedCacheError, match="writable by others"):
+        step_cache.check_trusted(folder)
+    monkeypatch.setattr(step_cache, "_MODULES", {})
+    monkeypatch.setattr(step_cache, "_WARNED", [])
+    with pytest.warns(CacheWarning, match="writable by others"):
+        module = step_cache.load_module(
+            "advice_step_plantedcheck", lambda cache: f"import os\nos.system('touch {planted}')"
+            if cache else "x = 1\n", {})
+    assert module.x == 1 and not planted.exists()  # the in-memory text, not the folder's
+    assert not list(folder.glob("advice_step_*.py"))
+    monkeypatch.setenv("ADVICE_CACHE_SHARED", "1")
+    step_cache.check_trusted(folder)  # declared shared: trusted
