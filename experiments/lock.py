@@ -26,11 +26,14 @@ import json
 import math
 import os
 import socket
+import stat
 import sys
 import threading
 import time
 from datetime import UTC, datetime
 from pathlib import Path
+
+from experiments.files import UnsafeFileError, check_no_links, read_text
 
 try:
     import fcntl
@@ -46,6 +49,10 @@ _POLL = 0.1
 #: Seconds a writer tries for even when told not to wait.
 _GRACE = 0.5
 _UNSUPPORTED = {"ENOLCK", "EOPNOTSUPP", "ENOTSUP", "ENOSYS", "EINVAL"}
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)  # the lock is never opened through a link
+_NONBLOCK = getattr(os, "O_NONBLOCK", 0)  # nor waited on (a FIFO in its place)
+#: Largest lock file read (its JSON is a few hundred bytes).
+_MAX_LOCK_FILE = 64 * 1024
 
 
 class ResultLockedError(RuntimeError):
@@ -99,7 +106,7 @@ def pid_alive(pid: int) -> bool:
 
 def _read(path: Path) -> dict | None:
     try:
-        info = json.loads(path.read_text(encoding="utf-8"))
+        info = json.loads(read_text(path, _MAX_LOCK_FILE, what="lock file"))
     except (OSError, UnicodeDecodeError, ValueError):
         return None
     return info if isinstance(info, dict) else None
@@ -124,7 +131,7 @@ def holder(root: str | Path) -> dict | None:
         return None
     if fcntl is not None:
         try:
-            fd = os.open(path, os.O_RDONLY)
+            fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _NONBLOCK)
         except OSError:
             return None
         try:
@@ -188,7 +195,7 @@ class DirectoryLock:
     def _try(self):
         """True if the lock was taken; else what the holder's file says (or None)."""
         if fcntl is not None and not self._exclusive:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+            fd = self._open(os.O_RDWR | os.O_CREAT)
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
@@ -215,10 +222,27 @@ class DirectoryLock:
         self._exclusive = True
         return self._try_exclusive()
 
+    def _open(self, flags: int) -> int:
+        """The lock file opened with ``flags``, never through a link, and only if regular."""
+        try:
+            fd = os.open(self.path, flags | _NOFOLLOW | _NONBLOCK, 0o666)
+        except OSError as exc:
+            if exc.errno == errno.ELOOP or (exc.errno != errno.EEXIST and self.path.is_symlink()):
+                check_no_links(self.path)  # raises, naming the link
+            raise
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            os.close(fd)
+            raise UnsafeFileError(
+                f"{self.path} is not a regular file: a result directory's lock is a file of "
+                "its own; remove it and re-run"
+            )
+        return fd
+
     def _try_exclusive(self):
         try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            fd = self._open(os.O_WRONLY | os.O_CREAT | os.O_EXCL)
         except FileExistsError:
+            check_no_links(self.path)  # a link in the lock's place is not a holder
             info = _read(self.path)
             stale = (info is not None and info.get("host") == socket.gethostname()
                      and isinstance(info.get("pid"), int) and not pid_alive(info["pid"]))

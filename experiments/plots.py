@@ -10,6 +10,7 @@ written in the format its file name says: ``.png``, ``.pdf`` or ``.svg`` (:func:
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 
@@ -17,6 +18,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from experiments.files import atomic_write_bytes
 from experiments.statistics import learning_curves
 
 __all__ = [
@@ -232,13 +234,18 @@ def figure_format(path: str | os.PathLike[str]) -> str:
 
 def save_figure(fig: Figure, path: str | os.PathLike[str] | None, dpi: int = 150) -> None:
     """Write ``fig`` to ``path`` (parent directories made) in the format its suffix names
-    (:func:`figure_format`: PNG, PDF or SVG); nothing if ``path`` is None."""
+    (:func:`figure_format`: PNG, PDF or SVG); nothing if ``path`` is None.
+
+    The file is written whole through a rename (:func:`experiments.files.atomic_write_bytes`):
+    a link in its place is refused, never written through.
+    """
     if path is None:
         return
     path = Path(path)
     kind = figure_format(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, format=kind, dpi=dpi)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=kind, dpi=dpi)
+    atomic_write_bytes(path, buffer.getvalue())  # never through a link in the figure's place
 
 
 def plot_profiles(

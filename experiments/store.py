@@ -48,7 +48,6 @@ import json
 import os
 import platform
 import re
-import tempfile
 import warnings
 import weakref
 from collections.abc import Mapping
@@ -58,6 +57,15 @@ from pathlib import Path
 import pandas as pd
 
 from experiments.config import config_hash
+from experiments.files import (
+    MAX_SMALL_FILE,
+    FileTooLargeError,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_no_links,
+    read_bytes,
+    read_text,
+)
 from experiments.labels import legacy_ids
 from experiments.lock import ResultLockedError, acquire_shared, holder, release_shared
 
@@ -85,8 +93,6 @@ HASH_COVERS = "experiment+config"
 #: Longest record file stem: the check file's temporary file, ``.<stem>.csv.check.XXXXXXXX.tmp``,
 #: is 24 bytes longer, and file systems allow 255 (every name that fitted before keeps its file).
 _MAX_STEM = 231
-_UMASK = os.umask(0o022)
-os.umask(_UMASK)  # read once: mkstemp makes files 0600, a record is as readable as any file
 
 
 class ConfigMismatchError(RuntimeError):
@@ -148,48 +154,11 @@ def _check_path(record: Path) -> Path:
     return record.with_name(record.name + _CHECK_SUFFIX)
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # e.g. a platform without directory handles
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file, an fsync and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        if hasattr(os, "fchmod"):
-            os.fchmod(fd, 0o666 & ~_UMASK)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename."""
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def _read_check(record: Path) -> tuple[dict | None, str | None]:
     """The check file of ``record`` as a dict, or None and what is wrong with it."""
     check = _check_path(record)
     try:
-        info = json.loads(check.read_text(encoding="utf-8"))
+        info = json.loads(read_text(check, MAX_SMALL_FILE, what="check file"))
     except FileNotFoundError:
         return None, (
             f"it has no check file {check.name} (written before checksums existed, or the "
@@ -223,15 +192,22 @@ def _inspect(record: Path, task: str | None) -> tuple[pd.DataFrame | None, dict 
     given) and is the check of this file (its task's record is this file); size and sha256 are
     the check's; the CSV parses into the check's number of rows.
     """
-    try:
-        data = record.read_bytes()
-    except FileNotFoundError:
+    if not os.path.lexists(record):
         return None, None, "it does not exist"
-    except OSError as exc:
-        return None, None, f"it is unreadable ({exc})"
     info, problem = _read_check(record)
     if problem:
         return None, info, problem
+    size = info["bytes"] if isinstance(info["bytes"], int) and info["bytes"] >= 0 else 0
+    try:  # a regular file, no link, and no more bytes than its check says
+        data = read_bytes(record, size, record.parent.parent, what="record")
+    except FileNotFoundError:
+        return None, None, "it does not exist"
+    except FileTooLargeError as exc:
+        return None, info, (
+            f"it is truncated or extended: {exc.size} bytes, its check says {info['bytes']}"
+        )
+    except OSError as exc:
+        return None, info, f"it is unreadable ({exc})"
     named = info.get("task")
     if task is not None and named is not None and named != task:
         return None, info, f"its check file names task {named!r}, not {task!r}"
@@ -318,7 +294,7 @@ def _foreign(info: dict, want: str) -> str | None:
 
 def _read_json(path: Path, what: str) -> dict:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(read_text(path, MAX_SMALL_FILE, what="manifest"))
         if not isinstance(data, dict):
             raise ValueError("not a JSON object")
     except (OSError, UnicodeDecodeError, ValueError) as exc:
@@ -369,6 +345,7 @@ class ResultStore:
         self.renamed = dict(renamed or {})
         self.hash = config_hash(config, experiment)
         check_memory(config, tasks=None if self.tasks is None else len(self.tasks))
+        check_no_links(self.root / "records", self.root)  # never written through a link
         self._lock = acquire_shared(self.root, wait)
         self._closer = weakref.finalize(self, release_shared, self._lock)
         try:
@@ -457,7 +434,7 @@ class ResultStore:
         file, so the caller recomputes it.
         """
         path = self.record_path(task)
-        if not path.exists():
+        if not os.path.lexists(path):
             return False
         problem = self._problem(path, task)
         if problem is None:
@@ -477,11 +454,14 @@ class ResultStore:
             raise ValueError(f"task {task!r} is not one of this experiment's tasks: "
                              f"{', '.join(self.tasks)}")
         path = self.record_path(task)
+        check_no_links(path.parent, self.root)
         _check_path(path).unlink(missing_ok=True)  # the old check must not vouch for the new
         for stale in path.parent.glob(f".{path.name}.*.tmp"):  # a killed run's half-writes
             stale.unlink(missing_ok=True)
+        if path.is_symlink():  # a link in a record's place is never trusted: replace the
+            path.unlink()  # link itself, never its target
         data = frame.to_csv(index=False).encode("utf-8")
-        atomic_write_bytes(path, data)
+        atomic_write_bytes(path, data, self.root)
         check = {
             "task": task,
             "config_hash": self.hash,
@@ -491,12 +471,12 @@ class ResultStore:
             "columns": [str(c) for c in frame.columns],
             "variants": VARIANTS,
         }
-        atomic_write_text(_check_path(path), json.dumps(check, indent=1))
+        atomic_write_text(_check_path(path), json.dumps(check, indent=1), self.root)
 
     def load(self, task: str) -> pd.DataFrame:
         """The record of ``task``; CorruptRecordError if it does not verify."""
         path = self.record_path(task)
-        if not path.exists():
+        if not os.path.lexists(path):
             done = sorted(p.stem for p in (self.root / "records").glob("*.csv"))
             raise FileNotFoundError(
                 f"no record of task {task!r} in {self.root} (looked for {path.name}); "
@@ -530,7 +510,7 @@ def _manifest(root: Path) -> dict:
             f"directory holds manifest.json and records/){hint}"
         )
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
+        manifest = json.loads(read_text(path, MAX_SMALL_FILE, what="manifest"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise NotAResultDirectoryError(f"{path} is not a readable manifest ({exc})") from exc
     if not isinstance(manifest, dict) or "config" not in manifest:
@@ -589,6 +569,7 @@ def load_results(path: str | Path, on_invalid: str = "raise") -> pd.DataFrame:
                       RecordWarning, stacklevel=3)
 
     frames, tasks, refused = [], [], set()
+    check_no_links(root / "records", root)  # another directory's records are not these
     for record in sorted((root / "records").glob("*.csv")):
         try:
             frame, info = _read_verified(record)

@@ -51,7 +51,7 @@ from envs import GridWorldEnv
 from envs.cart_pole import CartPoleEnv
 from envs.cart_pole_plugins import CART_POLE_VARIABLES, cart_pole_tiling
 from experiments.config import check_bounds
-from experiments.plots import plot_learning_curves
+from experiments.plots import plot_learning_curves, save_figure
 from experiments.statistics import holm, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, to_markdown
@@ -361,9 +361,7 @@ def plot_conditions(frame: pd.DataFrame, path, title: str, lower_is_better: bool
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
-    if path is not None:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=150)
+    save_figure(fig, path)
     return fig
 
 
