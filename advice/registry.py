@@ -34,7 +34,9 @@ from importlib.metadata import entry_points
 from types import MappingProxyType
 from typing import Any
 
-__all__ = ["PluginSpec", "PluginWarning", "Registry", "RegistryError"]
+from advice.errors import PluginError
+
+__all__ = ["PluginExitError", "PluginSpec", "PluginWarning", "Registry", "RegistryError"]
 
 
 class RegistryError(KeyError, ValueError):
@@ -42,6 +44,11 @@ class RegistryError(KeyError, ValueError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
+
+
+class PluginExitError(RegistryError, PluginError):
+    """A plugin's module raised ``SystemExit`` on import (``sys.exit()``): the plugin is
+    broken, its host goes on."""
 
 
 class PluginWarning(UserWarning):
@@ -90,6 +97,11 @@ class PluginSpec:
             obj = importlib.import_module(module_name.strip())
             for part in attr.strip().split(".") if attr.strip() else []:
                 obj = getattr(obj, part)
+        except SystemExit as exc:  # a plugin must not end its host
+            raise PluginExitError(
+                f"{self.describe()}: its module called sys.exit({exc.code!r}) while being "
+                "imported: a plugin must not end the process; fix or uninstall its package"
+            ) from None
         except Exception as exc:  # noqa: BLE001 - any import failure is the plugin's
             what = (
                 "cannot be loaded"
@@ -119,6 +131,7 @@ class Registry:
         self._specs: dict[str, PluginSpec] = {}
         self._checked: set[str] = set()  # entry-point plugins that have loaded once
         self._broken: dict[str, str] = {}  # id -> why its entry point cannot be used
+        self._exits: set[str] = set()  # ids whose module raised SystemExit on import
 
     def register(
         self,
@@ -144,6 +157,7 @@ class Registry:
                 )
             self._specs[id] = PluginSpec(id, target, MappingProxyType(dict(kwargs)), source)
             self._broken.pop(id, None)
+            self._exits.discard(id)
             return target
 
         if entry_point is None:
@@ -166,7 +180,7 @@ class Registry:
         if id not in self._specs:
             self._scan()
         if id in self._broken:
-            raise RegistryError(self._broken[id])
+            raise (PluginExitError if id in self._exits else RegistryError)(self._broken[id])
         if id not in self._specs:
             known = sorted(self._specs)
             close = difflib.get_close_matches(str(id), known, n=3)
@@ -215,6 +229,11 @@ class Registry:
         """The plugins found broken so far: id -> what is wrong (package, entry point, error)."""
         return dict(self._broken)
 
+    def exits(self) -> dict[str, str]:
+        """The plugins found so far whose module tried to end the process on import
+        (:class:`PluginExitError`): id -> what it did."""
+        return {id: self._broken[id] for id in self._exits if id in self._broken}
+
     def refresh(self) -> None:
         """Read the entry points again from scratch.
 
@@ -229,6 +248,7 @@ class Registry:
         for id in [i for i, s in self._specs.items() if s.group is not None]:
             self.unregister(id)
         self._broken.clear()
+        self._exits.clear()
         importlib.invalidate_caches()
         self._scan()
 
@@ -246,6 +266,9 @@ class Registry:
             if spec.group is not None:
                 self.unregister(spec.id)
                 self._broken[spec.id] = f"{self.kind} {exc}"
+                if isinstance(exc, PluginExitError):
+                    self._exits.add(spec.id)
+                    raise PluginExitError(self._broken[spec.id]) from None
                 raise RegistryError(self._broken[spec.id]) from exc.__cause__
             raise
         self._checked.add(spec.id)

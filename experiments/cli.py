@@ -257,6 +257,12 @@ def _list(args) -> int:
     print("results:")
     for name in RESULTS:
         print(f"  {name}")
+    exits = [text for registry in (signals, potentials, methods, combinations)
+             for text in registry.exits().values()]
+    if exits:  # the others are listed above; these would have ended the host
+        for text in exits:
+            print(f"advice: error: {_one_line(text)}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -161,3 +161,55 @@ def test_broken_entry_point_asked_for_by_id_raises_and_is_remembered(monkeypatch
         assert reg.ids() == []  # already reported: no second warning
     reg.refresh()
     assert "gone/v0" in reg and reg.broken() == {}  # forgotten, to be tried again
+
+
+def _exiting_plugin(site):
+    """A package in ``site`` whose signal plugin's module calls ``sys.exit(3)`` on import."""
+    (site / "exiting_plugin.py").write_text("import sys\n\nsys.exit(3)\n")
+    info = site / "exiting_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: exiting-plugin\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        '[potential_advice.signals]\nexiting/signal-v0 = exiting_plugin:Signal\n')
+
+
+def test_a_plugin_calling_sys_exit_on_import_is_a_plugin_error_naming_it(tmp_path):
+    import importlib
+    import sys
+
+    from advice import signals
+    from advice.errors import PluginError
+
+    _exiting_plugin(tmp_path)
+    sys.path.insert(0, str(tmp_path))
+    importlib.invalidate_caches()
+    try:
+        with pytest.raises(PluginError, match=r"plugin 'exiting/signal-v0' of package "
+                           r"'exiting-plugin'.*called sys.exit\(3\) while being imported"):
+            signals.make("exiting/signal-v0")
+        with pytest.raises(PluginError, match="sys.exit"):  # asked again: the same error
+            signals.make("exiting/signal-v0")
+        ids = signals.ids()  # the others still load
+        assert "grid/right-down-v0" in ids and "exiting/signal-v0" not in ids
+        assert "sys.exit(3)" in signals.exits()["exiting/signal-v0"]
+    finally:
+        sys.path.remove(str(tmp_path))
+        importlib.invalidate_caches()
+        signals.refresh()
+
+
+def test_advice_list_names_a_plugin_that_calls_sys_exit_and_exits_2(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    _exiting_plugin(tmp_path)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(tmp_path), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    run = subprocess.run([sys.executable, "-m", "experiments.cli", "list"], capture_output=True,
+                         text=True, env=env, timeout=600)
+    assert run.returncode == 2, (run.returncode, run.stderr[-2000:])
+    assert "grid/right-down-v0" in run.stdout  # the others are listed
+    last = run.stderr.strip().splitlines()[-1]
+    assert last.startswith("advice: error: advice signal plugin 'exiting/signal-v0' of package "
+                           "'exiting-plugin'") and "sys.exit(3)" in last
