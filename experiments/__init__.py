@@ -24,39 +24,90 @@ each module):
 * tuning (Optuna): :func:`tune`, :class:`TuneConfig`, :func:`objective_value`.
 """
 
-from experiments.aggregates import (
-    effect_sizes,
-    interval_estimates,
-    performance_profiles,
-    probability_of_improvement,
-    run_scores,
-)
-from experiments.config import from_dict, load_toml
-from experiments.latex import to_latex
-from experiments.plots import (
-    plot_distribution,
-    plot_improvement,
-    plot_learning_curves,
-    plot_points,
-    plot_profiles,
-)
-from experiments.report import aggregate_results, plot_results, report_results
-from experiments.results import RESULTS, ResultSpec
-from experiments.statistics import learning_curves, paired_tests, summary_table, trend_test
-from experiments.store import ResultStore, load_results
-from experiments.studies.combining import CombiningConfig, reproduce_combining
-from experiments.studies.counterexample import CounterexampleConfig, reproduce_counterexample
-from experiments.studies.figure_1a import GridFigureConfig, reproduce_figure_1a
-from experiments.studies.gamma_sweep import sweep_gamma
-from experiments.studies.invariance_grid import GridInvarianceConfig, reproduce_invariance_grid
-from experiments.studies.multi_cart_pole import MultiCartPoleConfig, reproduce_multi_cart_pole
-from experiments.studies.multi_grid import MultiGridConfig, reproduce_multi_grid
-from experiments.studies.nu_sweep import SparseAdviceConfig, reproduce_nu_sweep
-from experiments.studies.preferences import PreferenceConfig, reproduce_preferences
-from experiments.studies.sensitivity import run_sensitivity
-from experiments.studies.table_1 import CartPoleConfig, reproduce_table_1
-from experiments.sweep import SweepConfig, run_sweep
-from experiments.tune import TuneConfig, objective_value, tune
+import importlib
+import sys
+import types
+
+#: Each public name and the module it is imported from when first asked for.
+_EXPORTS = {
+    "CartPoleConfig": "experiments.studies.table_1",
+    "CombiningConfig": "experiments.studies.combining",
+    "CounterexampleConfig": "experiments.studies.counterexample",
+    "GridFigureConfig": "experiments.studies.figure_1a",
+    "GridInvarianceConfig": "experiments.studies.invariance_grid",
+    "MultiCartPoleConfig": "experiments.studies.multi_cart_pole",
+    "MultiGridConfig": "experiments.studies.multi_grid",
+    "PreferenceConfig": "experiments.studies.preferences",
+    "RESULTS": "experiments.results",
+    "ResultSpec": "experiments.results",
+    "ResultStore": "experiments.store",
+    "SparseAdviceConfig": "experiments.studies.nu_sweep",
+    "SweepConfig": "experiments.sweep",
+    "TuneConfig": "experiments.tune",
+    "aggregate_results": "experiments.report",
+    "effect_sizes": "experiments.aggregates",
+    "from_dict": "experiments.config",
+    "interval_estimates": "experiments.aggregates",
+    "learning_curves": "experiments.statistics",
+    "load_results": "experiments.store",
+    "load_toml": "experiments.config",
+    "objective_value": "experiments.tune",
+    "paired_tests": "experiments.statistics",
+    "performance_profiles": "experiments.aggregates",
+    "plot_distribution": "experiments.plots",
+    "plot_improvement": "experiments.plots",
+    "plot_learning_curves": "experiments.plots",
+    "plot_points": "experiments.plots",
+    "plot_profiles": "experiments.plots",
+    "plot_results": "experiments.report",
+    "probability_of_improvement": "experiments.aggregates",
+    "report_results": "experiments.report",
+    "reproduce_combining": "experiments.studies.combining",
+    "reproduce_counterexample": "experiments.studies.counterexample",
+    "reproduce_figure_1a": "experiments.studies.figure_1a",
+    "reproduce_invariance_grid": "experiments.studies.invariance_grid",
+    "reproduce_multi_cart_pole": "experiments.studies.multi_cart_pole",
+    "reproduce_multi_grid": "experiments.studies.multi_grid",
+    "reproduce_nu_sweep": "experiments.studies.nu_sweep",
+    "reproduce_preferences": "experiments.studies.preferences",
+    "reproduce_table_1": "experiments.studies.table_1",
+    "run_scores": "experiments.aggregates",
+    "run_sensitivity": "experiments.studies.sensitivity",
+    "run_sweep": "experiments.sweep",
+    "summary_table": "experiments.statistics",
+    "sweep_gamma": "experiments.studies.gamma_sweep",
+    "to_latex": "experiments.latex",
+    "trend_test": "experiments.statistics",
+    "tune": "experiments.tune",
+}
+
+
+class _Package(types.ModuleType):
+    """The package, whose public names are imported on first use (``import experiments`` and
+    ``experiments.cli`` import no study, numba or pandas: the command line starts in a few
+    milliseconds, so Ctrl-C from its first instant reaches its handler)."""
+
+    def __getattr__(self, name: str):
+        module = _EXPORTS.get(name)
+        if module is None:
+            raise AttributeError(f"module 'experiments' has no attribute {name!r}")
+        value = getattr(importlib.import_module(module), name)
+        super().__setattr__(name, value)
+        return value
+
+    def __setattr__(self, name: str, value) -> None:
+        # Importing the submodule experiments.tune binds it here; the package's ``tune`` is
+        # the function, as when the package imported every name at once.
+        if (name in _EXPORTS and isinstance(value, types.ModuleType)
+                and value.__name__ == f"{__name__}.{name}"):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+    def __dir__(self):
+        return sorted({*super().__dir__(), *_EXPORTS})
+
+
+sys.modules[__name__].__class__ = _Package
 
 __all__ = [
     "RESULTS",

@@ -10,11 +10,17 @@ import sys
 from pathlib import Path
 from typing import get_type_hints
 
-from experiments.config import field_docs, from_dict, load_toml, parse_value, read_toml
-from experiments.plots import FORMATS
-from experiments.results import RESULTS, result_spec, run_result
-
 __all__ = ["main"]
+
+
+def _import_commands() -> None:
+    """Import what the commands need (the studies, numba, pandas: about 2 s), called inside
+    :func:`main`'s handling of Ctrl-C: this module itself imports only the standard library."""
+    global FORMATS, RESULTS, field_docs, from_dict, load_toml, parse_value, read_toml
+    global result_spec, run_result
+    from experiments.config import field_docs, from_dict, load_toml, parse_value, read_toml
+    from experiments.plots import FORMATS
+    from experiments.results import RESULTS, result_spec, run_result
 
 
 def _config_options(parser: argparse.ArgumentParser, cls) -> None:
@@ -288,7 +294,21 @@ def _cache(args) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``advice`` command."""
+    """Entry point of the ``advice`` command.
+
+    Every error of the library is one line on standard error and exit 2; Ctrl-C, wherever it
+    lands from the first import on, is one line and exit 130.
+    """
+    try:
+        _import_commands()
+        return _main(sys.argv[1:] if argv is None else list(argv))
+    except KeyboardInterrupt:
+        print("advice: interrupted; the records finished so far are kept (re-run the same "
+              "command to resume)", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(
         prog="advice",
         description="Potential-based advice (Harutyunyan et al. 2015): reproduce, run, sweep, "
@@ -399,7 +419,6 @@ def main(argv=None) -> int:
         help="agent-steps/s of the library vs a plain Python baseline (options: "
         "advice benchmark --help)",
     )
-    argv = sys.argv[1:] if argv is None else list(argv)
     try:
         from experiments.resources import check_environment
 
@@ -413,10 +432,6 @@ def main(argv=None) -> int:
             os.environ["ADVICE_LOCK_WAIT"] = str(args.wait)
             check_environment()
         return args.func(args)
-    except KeyboardInterrupt:
-        print("advice: interrupted; the records finished so far are kept (re-run the same "
-              "command to resume)", file=sys.stderr)
-        return 130
     except MemoryError as exc:
         from experiments.resources import InsufficientMemoryError
 

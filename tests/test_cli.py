@@ -462,30 +462,84 @@ def test_report_refuses_a_foreign_record_unless_told_to_skip_it(tmp_path, capsys
     assert list(pd.read_csv(mine.root / "report.csv").variant) == ["Base"]
 
 
+INTERRUPTED = ("advice: interrupted; the records finished so far are kept (re-run the same "
+               "command to resume)\n")
+
+#: A child that runs the command with ``SarsaAgent.run`` printing "learning" once it is in the
+#: learning loop, then learning for ever: the test signals after reading that line.
+_LEARNING_CHILD = """
+import signal, sys
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as on a terminal, even if inherited
+from advice import SarsaAgent
+real = SarsaAgent.run
+def run(self, env, n_episodes, progress=None):
+    print("learning", flush=True)
+    while True:
+        real(self, env, n_episodes, progress)
+SarsaAgent.run = run
+from experiments.cli import main
+sys.argv[0] = "advice"
+sys.exit(main())
+"""
+
+
 def test_ctrl_c_is_one_line_and_exit_130(tmp_path):
     import os
     import signal
     import subprocess
     import sys
-    import time
 
     out = tmp_path / "o"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "experiments.cli", "reproduce", "figure-1a", "--out", str(out),
-         "--runs", "2", "--episodes", "1000000", "--variants", "base", "--quiet"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        [sys.executable, "-c", _LEARNING_CHILD, "reproduce", "figure-1a", "--out", str(out),
+         "--runs", "2", "--episodes", "3", "--max-steps", "200", "--variants", "base",
+         "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "ADVICE_THREADS": "1"},
     )
-    deadline = time.monotonic() + 120
-    while not (out / "manifest.json").exists() and proc.poll() is None:
-        assert time.monotonic() < deadline, "the run did not start"
-        time.sleep(0.05)
-    time.sleep(0.5)  # in the learning loop (or compiling it)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+    try:
+        line = proc.stdout.readline()  # the child is in the learning loop, and stays there
+        assert line == "learning\n", (line, proc.stderr.read() if proc.poll() is not None else "")
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
     assert proc.returncode == 130, err
-    assert err == ("advice: interrupted; the records finished so far are kept (re-run the "
-                   "same command to resume)\n")
+    assert err == INTERRUPTED
+
+
+#: A child that runs the installed ``advice`` script (or its two lines) and sends itself
+#: SIGINT the moment module ``{module}`` starts being imported.
+_IMPORTING_CHILD = """
+import os, runpy, signal, sys
+from pathlib import Path
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as on a terminal, even if inherited
+class Interrupt:
+    def find_spec(self, name, path=None, target=None):
+        if name == {module!r}:
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+sys.meta_path.insert(0, Interrupt())
+sys.argv = ["advice", "list"]
+script = Path(sys.executable).with_name("advice")
+if script.is_file():
+    runpy.run_path(str(script), run_name="__main__")
+from experiments.cli import main
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("module", ["numba", "pandas", "experiments.results"])
+def test_ctrl_c_while_importing_is_one_line_and_exit_130(module):
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, "-c", _IMPORTING_CHILD.format(module=module)],
+                         capture_output=True, text=True, timeout=600)
+    assert (run.returncode, run.stderr) == (130, INTERRUPTED), run.stderr[-2000:]
+    assert run.stdout == ""
 
 
 def test_a_reproduction_of_one_run_writes_its_tables_without_tests(tmp_path, capsys):
