@@ -35,7 +35,7 @@ from experiments.aggregates import (
     window_spec,
 )
 from experiments.config import from_dict, parse_value
-from experiments.grids import grid_points, make_grid, point_columns, point_config
+from experiments.grids import SWEPT_SUFFIX, grid_points, make_grid, point_columns, point_config
 from experiments.labels import method_label, relabel
 from experiments.latex import latex_text, to_latex
 from experiments.plots import (
@@ -67,6 +67,13 @@ __all__ = [
 MEASURES = ("steps", "return", "shaping", "truncated", "team_steps")
 #: Record columns that are neither measures nor conditions.
 NOT_CONDITIONS = ("record", "point", "run", "episode", "agent", "trial")
+#: Columns of the report's own tables (summary, aggregates, profiles, improvement, effects),
+#: which a group column must not take.
+TABLE_COLUMNS = frozenset({
+    "variant", "run", "runs", "runs_x", "runs_y", "score", "n", "tau", "fraction", "low",
+    "high", "mean", "IQM", "probability", "x", "y", "a", "b", "d_av", "d_z", "mean_diff",
+    "comparison", "at", "of", "t", "p", "p_holm", "significant",
+})
 
 
 def _fmt(value) -> str:
@@ -162,7 +169,11 @@ def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "r
     out["variant"] = label
     for c in ("run", "episode", *measures):
         out[c] = frame[c]
-    return out, groups, manifest
+    # A swept field named as a column of the tables (tau, runs, score, ...) keeps its values
+    # under "<field> (swept)", as a record's column of that name does.
+    shown = {c: c + SWEPT_SUFFIX for c in groups if c in TABLE_COLUMNS}
+    out = out.rename(columns=shown)
+    return out, [shown.get(c, c) for c in groups], manifest
 
 
 def variant_labels(manifest: dict, frame: pd.DataFrame | None = None) -> dict[str, str]:
@@ -484,7 +495,7 @@ def report_results(
         names = [p["name"] for p in config["space"]]
         parts += [f"# Tuning study of {config['result']} over {', '.join(names)}: {value} per "
                   "episode, per trial", ""]
-        paired = not {"seed", "runs"} & set(groups)
+        paired = not {"seed", "runs"} & {c.removesuffix(SWEPT_SUFFIX) for c in groups}
     else:
         parts += [f"# {experiment}: {value} per episode", ""]
         parts += ["Configuration: " + ", ".join(f"{k} = {v}" for k, v in config.items()), ""]

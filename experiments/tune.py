@@ -633,12 +633,24 @@ def tune(
         direction = "maximize" if better == "higher" else "minimize"
     if direction not in DIRECTIONS:
         raise ValueError(f"direction must be 'maximize' or 'minimize'; got {direction!r}")
+    sampler_seed = check_int("sampler_seed", sampler_seed, low=0, high=2**64 - 1)
+    _check_value(value)
+    ends = []
     for p in space:  # the ends of every range and every choice make a valid config
-        ends = p.choices if p.kind == "categorical" else (p.low, p.high)
-        for end in ends:
+        for end in p.choices if p.kind == "categorical" else (p.low, p.high):
             params = {q.name: (end if q is p else (q.choices[0] if q.kind == "categorical"
                                                     else q.low)) for q in space}
-            point_config(base, _point(cls, base, space, params))
+            ends.append(point_config(base, _point(cls, base, space, params)))
+    _check_objective_variants(spec, parsed, [base, *ends])
+    if confirm_runs:  # the confirmation's config, checked now rather than after every trial
+        seed = base.seed + 1 if confirm_seed is None else confirm_seed
+        for config in ends[:1] or [base]:
+            try:
+                point_config(config, (("runs", confirm_runs), ("seed", seed)))
+            except ValueError as exc:
+                raise ValueError(f"confirm: the confirmation (--confirm-runs {confirm_runs}, "
+                                 f"--confirm-seed {seed}) is not a valid configuration: "
+                                 f"{exc}") from None
     study = TuneConfig(result=result, base=base, space=space, objective=str(parsed),
                        direction=direction, value=value, sampler_seed=sampler_seed,
                        runner=runner)
@@ -706,6 +718,30 @@ def tune(
                                 progress=progress)
         write_tune_report(out, study, optuna_study, confirmed)
     return table
+
+
+def _check_value(value) -> None:
+    """Refuse a ``value`` that no record has: a measure, or a per-advisor column."""
+    if not isinstance(value, str) or not (
+            value in MEASURES or value.startswith(("shaping/", "followed/"))):
+        raise ValueError(f"value: {value!r} is not a measure of the records; allowed: "
+                         f"{', '.join(MEASURES)} (or a per-advisor shaping/NAME, followed/NAME)")
+
+
+def _check_objective_variants(spec, objective: Objective, configs) -> None:
+    """Refuse an objective naming a variant that none of ``configs`` runs (where the result
+    can tell its variants: :meth:`experiments.results.ResultSpec.variant_labels`)."""
+    known: dict[str, str] = {}
+    for config in configs:
+        known.update(spec.variant_labels(config))
+    if not known:
+        return
+    names = {n.lower() for n in (*known, *known.values())}
+    for name in objective.variants:
+        variant = name.split("@")[0]
+        if variant.lower() not in names:
+            raise ValueError(f"objective: no variant {variant!r} in this study's configurations; "
+                             f"variants: {', '.join(map(repr, known))}")
 
 
 def _printer(progress):

@@ -349,3 +349,21 @@ def test_scratch_folders_of_killed_sweeps_are_removed(tmp_path, monkeypatch):
     os.utime(old_stale, (0, 0))  # an older version's, from 1970
     assert sorted(clean_scratch(force=True)) == sorted([killed, old_stale])
     assert running.exists() and elsewhere.exists() and old_fresh.exists()
+
+
+def test_a_sweep_over_a_field_named_as_a_table_column_reports_and_plots(tmp_path):
+    """``--grid tau=...`` (and ``runs=...``): the profiles' and summaries' own ``tau`` and
+    ``runs`` columns used to make the report fail after every point was computed."""
+    from experiments.cli import main
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", "figure-1a", "--variants", "base", "--runs", "2", "--episodes", "3",
+                 "--max-steps", "200", "--size", "4", "--grid", "tau=0.99,0.999",
+                 "--grid", "runs=2,3", "--out", str(out), "--quiet"]) == 0
+    report = pd.read_csv(out / "report.csv")
+    assert sorted(set(report["tau (swept)"])) == [0.99, 0.999]
+    assert sorted(set(report["runs (swept)"])) == [2, 3]
+    profiles = pd.read_csv(out / "report-profiles.csv")
+    assert {"tau (swept)", "tau", "fraction"} <= set(profiles.columns)
+    assert main(["report", str(out)]) == 0 and main(["plot", str(out)]) == 0
+    assert (out / "profiles.png").read_bytes().startswith(b"\x89PNG")

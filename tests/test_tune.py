@@ -366,3 +366,28 @@ def test_tune_command_errors(tmp_path, capsys):
     assert cli.main(["tune", "figure-1a", "--space", "gamma=0.5:0.9",
                      "--out", str(tmp_path / "t")]) == 2
     assert "--objective" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--objective", "overall:nope"], "objective: no variant 'nope' in this study's"),
+    (["--value", "stepz"], "value: 'stepz' is not a measure of the records"),
+    (["--confirm-runs", "200000"], "confirm: the confirmation (--confirm-runs 200000"),
+    (["--confirm-seed", "-1"], "seed must be an integer in [0, inf]; got -1"),
+    (["--sampler-seed", "-1"], "sampler_seed must be an integer in [0, "),
+])
+def test_every_tune_option_is_checked_before_the_first_trial(tmp_path, capsys, options,
+                                                             message):
+    out = tmp_path / "t"
+    argv = ["tune", "figure-1a", "--space", "gamma=0.5:0.9", "--objective", "overall:base",
+            "--trials", "2", "--variants", "base", "--runs", "2", "--episodes", "3",
+            "--max-steps", "200", "--size", "4", "--out", str(out), "--quiet"]
+    for k in range(0, len(options), 2):  # the option given replaces the default one
+        if options[k] in argv:
+            i = argv.index(options[k])
+            argv[i:i + 2] = options[k:k + 2]
+        else:
+            argv += options[k:k + 2]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("advice: error: ") and err.count("\n") == 1 and message in err, err
+    assert not out.exists()  # no trial, no directory
