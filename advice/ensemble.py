@@ -22,9 +22,10 @@ import numpy as np
 from advice.advisor import Advisor
 from advice.agent import EpisodeLog, SarsaAgent
 from advice.batch_inputs import action_batch
-from advice.ensemble_kernels import EnsembleConstants, EnsembleTraces
+from advice.ensemble_kernels import BAD_RULE_ACTION, EnsembleConstants, EnsembleTraces
 from advice.ensemble_rules import EnsembleRule, ensemble_rules
 from advice.ensemble_step import specialised_ensemble_step
+from advice.errors import PluginError
 from advice.features import FeatureKernel
 from advice.validation import check_choice
 
@@ -236,6 +237,18 @@ class EnsembleAgent(SarsaAgent):
         steps, returns, shaping, follow, decisions = outputs
         return EnsembleLog(steps, returns, shaping, self.advisor_names, follow[..., 0],
                            follow[..., 1], decisions=decisions, votes=follow[..., 2])
+
+    def _raise_status(self, status: np.ndarray, states=None, next_states=None) -> None:
+        """Raise for a run the compiled step stopped: the rule's bad action first, then the
+        agent's codes (:meth:`advice.SarsaAgent._raise_status`)."""
+        bad = np.flatnonzero(status == BAD_RULE_ACTION)
+        if bad.size:
+            raise PluginError(
+                f"ensemble rule {self.rule.id!r} chose an action outside 0..{self.n_actions - 1}"
+                f" (run {bad[0]}): its select kernel must return an action index in "
+                f"[0, {self.n_actions}); nothing was learnt from it"
+            )
+        super()._raise_status(status, states, next_states)
 
     # -- the Python API -------------------------------------------------------------------------
     def learn(self, states, actions, rewards, next_states, terminated, active=None,

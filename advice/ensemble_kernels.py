@@ -67,7 +67,12 @@ from advice.weights import weight_at
 __all__ = [
     "EnsembleConstants", "EnsembleTraces", "member_values", "choose", "first_action",
     "transition", "run_episodes", "act_batch", "learn_batch", "FOLLOW_FIELDS",
+    "BAD_RULE_ACTION",
 ]
+
+#: Status of a run whose ensemble rule chose an action outside [0, n_actions): the run stops
+#: before the action is taken or learnt from (the agent's codes: :mod:`advice.kernels`).
+BAD_RULE_ACTION = 5_000
 
 #: The per-member counts of ``EnsembleTraces.follow``, in order.
 FOLLOW_FIELDS = ("opinions", "followed", "votes")
@@ -185,7 +190,8 @@ def first_action(bias_of, rule_select, state, idx, q, phi, phi0, adv, constants,
     ctx = step_context(constants, scale, tr, rng)
     member_values(bias_of, state, idx, q, phi, phi0, adv, tr, ctx, qs, qb)
     a = choose(rule_select, qs, q, idx, adv.rule_params, ctx.epsilon, rng, scratch, share, tr)
-    _count_follow(qs, a, tr)
+    if 0 <= a < qs.shape[1]:  # else the caller stops the run (BAD_RULE_ACTION)
+        _count_follow(qs, a, tr)
     return a
 
 
@@ -222,6 +228,8 @@ def transition(
         if given < 0:
             a2 = np.int64(choose(rule_select, qs, q, idx2, adv.rule_params, ctx.epsilon, rng,
                                  scratch, share, tr))
+            if not 0 <= a2 < qs.shape[1]:  # nothing learns from another state's Q
+                return a2, np.int64(BAD_RULE_ACTION)
         else:
             a2 = np.int64(given)
         _count_follow(qs, a2, tr)
@@ -319,6 +327,9 @@ def run_episodes(
                 bias_of, rule_select, s, idx, q_r, phi_r, phi0_r, adv, constants, rng_r, qs, qb,
                 scratch, share, tr,
             )
+            if not 0 <= a < n_actions:
+                status[r] = BAD_RULE_ACTION
+                break
             steps = 0
             ret = 0.0
             while True:
@@ -402,6 +413,8 @@ def act_batch(
             bias_of, rule_select, states[r], idx[r], q[r], phi[r], phi0[r], adv, constants,
             rng[r], qs, qb, scratch, share, _run_traces(traces, r),
         )
+        if not 0 <= actions[r] < q.shape[3]:
+            status[r] = BAD_RULE_ACTION
     keep_alive(floats, values)
 
 

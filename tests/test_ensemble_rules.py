@@ -256,3 +256,36 @@ def test_a_plugin_rule_runs_in_the_agent():
     assert np.all(votes[..., 0] == 0.0) and np.all(votes[..., 1] == 1.0)
     with pytest.raises(ValueError, match="rule_params: give them with a rule id"):
         EnsembleAgent(4, one_hot((4, 4)), unshaped=True, rule=rule, rule_params={"x": 1})
+
+
+@njit(cache=True, inline="always")
+def _fixed_action(qs, w, idx, params, rng, scratch, share):
+    """A broken plugin rule: always the action ``params[0]`` (7 or -1 in a 4-action task)."""
+    for i in range(qs.shape[0]):
+        share[i] = 1.0 / qs.shape[0]
+    return np.int64(params[0])
+
+
+@pytest.mark.parametrize("action", [7, -1])
+def test_a_rule_choosing_an_action_out_of_range_is_a_plugin_error(action):
+    from advice import Advisor
+    from envs import GridWorldEnv
+
+    rule = EnsembleRule("test/fixed-v0", select=_fixed_action,
+                        parameters=lambda n: np.array([float(action)]))
+
+    def agent():
+        return EnsembleAgent(4, one_hot((4, 4)), [Advisor("myopic-pb", signal="grid/right-v0")],
+                             unshaped=True, rule=rule, runs=2, seed=0, threads=1, epsilon=0.0)
+
+    message = r"ensemble rule 'test/fixed-v0' chose an action outside 0\.\.3 \(run 0\)"
+    with pytest.raises(PluginError, match=message):
+        agent().run(GridWorldEnv(size=4, max_steps=200), 2)
+    with pytest.raises(PluginError, match=message):
+        agent().act(np.zeros((2, 2)))
+    learner = agent()
+    before = learner.q.copy()
+    with pytest.raises(PluginError, match=message):  # a' out of range: nothing learns
+        learner.learn(np.zeros((2, 2)), np.zeros(2, dtype=np.int64), np.zeros(2),
+                      np.array([[0.0, 1.0]] * 2), np.zeros(2, dtype=bool))
+    np.testing.assert_array_equal(learner.q, before)
