@@ -448,8 +448,18 @@ class ResultStore:
         _, info, problem = _inspect(path, task)
         return problem or _foreign(info, self.hash)
 
-    def save(self, task: str, frame: pd.DataFrame) -> None:
-        """Write the record of ``task`` atomically, then its check file (sha256, size, rows)."""
+    def save(self, task: str, frame: pd.DataFrame, meta: Mapping | None = None) -> dict:
+        """Write the record of ``task`` atomically, then its check file (sha256, size, rows).
+
+        Args:
+            task: The task.
+            frame: Its record.
+            meta: Plain data (JSON) the check file keeps beside the record's (``"meta"``),
+                e.g. a tuning trial's parameters.
+
+        Returns:
+            The check file's contents.
+        """
         if self.tasks is not None and task not in self.tasks:
             raise ValueError(f"task {task!r} is not one of this experiment's tasks: "
                              f"{', '.join(self.tasks)}")
@@ -471,7 +481,19 @@ class ResultStore:
             "columns": [str(c) for c in frame.columns],
             "variants": VARIANTS,
         }
+        if meta is not None:
+            check["meta"] = dict(meta)
         atomic_write_text(_check_path(path), json.dumps(check, indent=1), self.root)
+        return check
+
+    def verified(self, task: str) -> dict | None:
+        """The check of ``task``'s record if the record is this store's finished task (it
+        matches its check and carries this directory's hash), else None; no warning."""
+        path = self.record_path(task)
+        if not os.path.lexists(path):
+            return None
+        _, info, problem = _inspect(path, task)
+        return None if problem or _foreign(info, self.hash) else info
 
     def load(self, task: str) -> pd.DataFrame:
         """The record of ``task``; CorruptRecordError if it does not verify."""

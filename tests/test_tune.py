@@ -391,3 +391,73 @@ def test_every_tune_option_is_checked_before_the_first_trial(tmp_path, capsys, o
     err = capsys.readouterr().err
     assert err.startswith("advice: error: ") and err.count("\n") == 1 and message in err, err
     assert not out.exists()  # no trial, no directory
+
+
+# ----------------------------------------------------------------------------- the journal
+
+
+def _records(out) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted((Path(out) / "records").iterdir())}
+
+
+def _damage_journal(out, tmp_path, how):
+    """Damage ``out``'s journal: another study's copied in, deleted, emptied, truncated, or a
+    line that is not JSON."""
+    journal = Path(out) / "study.journal"
+    if how == "another study's":
+        other = tmp_path / "other"
+        tune("fake", trials=2, out=other, **{**ARGS, "sampler_seed": 7})
+        journal.write_bytes((other / "study.journal").read_bytes())
+    elif how == "deleted":
+        journal.unlink()
+    elif how == "emptied":
+        journal.write_bytes(b"")
+    elif how == "truncated":
+        lines = journal.read_bytes().splitlines(keepends=True)
+        journal.write_bytes(b"".join(lines[:len(lines) // 2]))
+    else:
+        lines = journal.read_bytes().splitlines(keepends=True)
+        journal.write_bytes(b"".join([*lines[:2], b"garbage\n", *lines[2:]]))
+
+
+@pytest.mark.parametrize("how", ["another study's", "deleted", "emptied", "truncated",
+                                 "garbage line"])
+def test_a_journal_that_disagrees_with_the_records_is_rebuilt_from_them(tmp_path, fake, how):
+    from experiments.store import RecordWarning
+    from experiments.tune import objective_value
+
+    out = tmp_path / "t"
+    tune("fake", trials=2, out=out, **ARGS)
+    before, records = _finished(out), _records(out)
+    _damage_journal(out, tmp_path, how)
+    with pytest.warns(RecordWarning, match=r"study\.journal disagreed with the trial records "
+                      r"beside it \(.*\): it was rebuilt from the 2 verified trial records"
+                      ) as caught:
+        table = tune("fake", trials=3, out=out, **ARGS)
+    if how == "garbage line":
+        assert "its line 3 is not JSON" in str(caught[0].message)
+    after = _finished(out)
+    assert {n: after[n] for n in before} == before  # the records' trials, as they were told
+    assert {k: v for k, v in _records(out).items() if k in records} == records  # untouched
+    assert sorted(after) == [0, 1, 2] and list(table.state) == ["COMPLETE"] * 3
+    for number, (params, value, _) in after.items():  # every value is its record's
+        frame = load_results(out)
+        rows = frame[frame["trial"] == number]
+        config = dataclasses.replace(FakeConfig(), gamma=params["gamma"])
+        assert value == objective_value(rows, "overall:a", "fake", config, "minimize",
+                                        point_fields=["gamma"])
+
+
+def test_a_linked_journal_is_refused_and_its_target_untouched(tmp_path, fake):
+    from experiments.files import UnsafeFileError
+
+    out = tmp_path / "t"
+    tune("fake", trials=1, out=out, **ARGS)
+    target = tmp_path / "outside"
+    target.write_bytes((out / "study.journal").read_bytes())
+    before = target.read_bytes()
+    (out / "study.journal").unlink()
+    (out / "study.journal").symlink_to(target)
+    with pytest.raises(UnsafeFileError, match=r"study\.journal is a symbolic link"):
+        tune("fake", trials=2, out=out, **ARGS)
+    assert target.read_bytes() == before
