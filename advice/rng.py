@@ -14,7 +14,15 @@ __all__ = ["seed_streams", "next_u64", "uniform", "integer"]
 
 
 def seed_streams(seeds: list[np.random.SeedSequence]) -> np.ndarray:
-    """A ``(len(seeds), 4)`` uint64 xoshiro state, one row per run's seed sequence."""
+    """A ``(len(seeds), 4)`` uint64 xoshiro state, one row per run's seed sequence.
+
+    Raises:
+        ValueError: An item is not a ``numpy.random.SeedSequence`` (naming it).
+    """
+    for k, s in enumerate(seeds):
+        if not isinstance(s, np.random.SeedSequence):
+            raise ValueError(f"seed: give a root seed (an integer >= 0) or one "
+                             f"numpy.random.SeedSequence per run; item {k} is {s!r}")
     rows = [s.generate_state(4, dtype=np.uint64) for s in seeds]
     state = np.array(rows, dtype=np.uint64).reshape(len(seeds), 4)
     # xoshiro's state must not be all zero; generate_state never gives that in practice.

@@ -32,7 +32,7 @@ from itertools import islice
 from advice.progress import progress_bar
 from advice.validation import check_int
 
-__all__ = ["BACKENDS", "run_tasks", "default_workers"]  # default_workers: all cores, for sweeps
+__all__ = ["BACKENDS", "MAX_WORKERS", "default_workers", "run_tasks", "usable_cores"]
 
 #: Backend name -> the optional extra it needs (None: installed with the library).
 BACKENDS = {"local": None, "dask": "dask", "ray": "ray"}
@@ -43,9 +43,21 @@ DASK_CONNECT_TIMEOUT = 10.0
 _WATCH_INTERVAL = 0.5
 
 
+#: Most workers (processes, or tasks at a time on a cluster) a run may ask for.
+MAX_WORKERS = 1024
+
+
 def default_workers() -> int:
     """All cores of this machine."""
     return max(1, os.cpu_count() or 1)
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity, else all of the machine's)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return default_workers()
 
 
 def run_tasks(
@@ -64,7 +76,8 @@ def run_tasks(
         config: The experiment's configuration, passed to every task.
         keys: One tuple of arguments per task.
         on_result: Called in this process with ``(key, frame)`` as each task finishes.
-        workers: ``"local"``: processes (default 1: in this process). ``"dask"``/``"ray"``:
+        workers: ``"local"``: processes (default 1: in this process), at most one per
+            usable core (:func:`usable_cores`). ``"dask"``/``"ray"``:
             at most this many tasks submitted at a time (default: all; the cluster's
             workers decide how many run at once).
         progress: Progress bar over tasks (default: only on a terminal).
@@ -75,7 +88,8 @@ def run_tasks(
             in this process is used as it is and left running.
 
     Raises:
-        ValueError: Unknown backend, workers < 1, or a missing or unneeded address.
+        ValueError: Unknown backend, workers not in [1, :data:`MAX_WORKERS`], or a missing or
+            unneeded address.
         ImportError: The backend's optional package is not installed (names the extra).
     """
     if backend not in BACKENDS:
@@ -96,7 +110,7 @@ def run_tasks(
             f"'ray://HOST:10001' (or None); got address={address!r}"
         )
     if workers is not None:
-        workers = check_int("workers", workers, low=1)
+        workers = check_int("workers", workers, low=1, high=MAX_WORKERS)
     if not keys:
         return
     keys = list(keys)
@@ -113,7 +127,9 @@ def run_tasks(
         elif backend == "ray":
             _run_ray(fn, config, keys, deliver, workers, address)
         else:
-            _run_local(fn, config, keys, deliver, 1 if workers is None else workers)
+            # No more processes than cores: each runs one task at a time (the records are
+            # the same whatever the number of workers).
+            _run_local(fn, config, keys, deliver, min(workers or 1, usable_cores()))
     finally:
         if bar is not None:
             bar.close()

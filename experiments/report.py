@@ -327,6 +327,40 @@ def _window_words(score: str) -> str:
     return f"the {first} {n} episodes"
 
 
+def check_score(frame: pd.DataFrame, groups, score: str) -> None:
+    """Refuse a ``first-N`` or ``last-N`` score longer than the shortest run of ``frame``.
+
+    Raises:
+        ValueError: The window is unknown, or takes more episodes than a run has.
+    """
+    window = window_spec(score)
+    if not isinstance(window, tuple):
+        return
+    n = abs(window[0]) if window[1] is None else window[1]
+    keys = [*groups, "variant", "run"]
+    shortest = int(frame.groupby(keys, sort=False, dropna=False)["episode"].nunique().min())
+    if n > shortest:
+        raise ValueError(f"score: {score} takes {n} episodes of each run, but the shortest run "
+                         f"here has {shortest}; give at most {score.split('-')[0]}-{shortest}, "
+                         "or overall or final")
+
+
+def output_directory(out: str | Path) -> Path:
+    """``out`` as the directory a report or figures go to, made if missing.
+
+    Raises:
+        ValueError: ``out``, or a directory on its way, is a file.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        on_way = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), out)
+        raise ValueError(f"out: {out} cannot be a directory: {on_way} is a file; give --out "
+                         "a directory (made if missing)") from None
+    return out
+
+
 def _tagged(table: pd.DataFrame, groups, key) -> pd.DataFrame:
     table = table.copy()
     for i, (c, v) in enumerate(zip(groups, key, strict=True)):
@@ -478,7 +512,8 @@ def report_results(
         The markdown text of ``report.md``.
     """
     frame, groups, manifest = prepare_results(path, value, on_invalid)
-    out = Path(path if out is None else out)
+    check_score(frame, groups, score)
+    out = output_directory(path if out is None else out)
     config = manifest.get("config") or {}
     experiment = manifest.get("experiment") or "result"
     parts = []
@@ -615,7 +650,8 @@ def plot_results(
     figure_format(f"figure.{fmt}")  # a format this writes, before any work
     check_fraction("confidence", confidence)
     frame, groups, manifest = prepare_results(path, value, on_invalid)
-    out = Path(path if out is None else out)
+    check_score(frame, groups, score)
+    out = output_directory(path if out is None else out)
     config = manifest.get("config") or {}
     experiment = manifest.get("experiment")
     level = f"{confidence:.0%}" if round(confidence * 100, 6).is_integer() else f"{confidence:g}"

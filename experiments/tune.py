@@ -779,6 +779,15 @@ def tune(
                                                     else q.low)) for q in space}
             ends.append(point_config(base, _point(cls, base, space, params)))
     _check_objective_variants(spec, parsed, [base, *ends])
+    window = window_spec(parsed.window)
+    if isinstance(window, tuple):  # first-N, last-N: no longer than any trial's runs
+        n = abs(window[0]) if window[1] is None else window[1]
+        for config in [base, *ends]:
+            episodes = getattr(config, "episodes", None)
+            if isinstance(episodes, int) and n > episodes:
+                raise ValueError(f"objective: {parsed.window} takes {n} episodes of each run, "
+                                 f"but a trial runs {episodes}; give at most "
+                                 f"{parsed.window.split('-')[0]}-{episodes}, or overall or final")
     if confirm_runs:  # the confirmation's config, checked now rather than after every trial
         seed = base.seed + 1 if confirm_seed is None else confirm_seed
         for config in ends[:1] or [base]:

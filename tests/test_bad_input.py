@@ -197,3 +197,9 @@ def test_a_bad_advice_threads_is_named_by_the_agent_too(monkeypatch, value):
     monkeypatch.setenv("ADVICE_THREADS", value)
     with pytest.raises(ValueError, match=f"ADVICE_THREADS .* positive integer; got '{value}'"):
         SarsaAgent(4, FEATURES)
+
+
+@pytest.mark.parametrize("seed", [[1, -2], ["a", "b"]])
+def test_per_run_seeds_that_are_not_seed_sequences_are_named(seed):
+    with pytest.raises(ValueError, match=r"seed: give a root seed .* item 0 is"):
+        SarsaAgent(n_actions=4, features=one_hot((4, 4)), runs=2, seed=seed)

@@ -550,3 +550,32 @@ def test_a_reproduction_of_one_run_writes_its_tables_without_tests(tmp_path, cap
     text = (out / "summary.md").read_text()
     assert "a paired test needs at least 2 runs; this result has 1" in text
     assert pd.read_csv(out / "tests.csv").empty
+
+
+def _small_result(tmp_path):
+    store = ResultStore(tmp_path / "r", GridFigureConfig(runs=4, episodes=5),
+                        experiment="figure-1a", tasks=["base", "static-pb"])
+    for task, part in zip(["base", "static-pb"], _frame(["base", "static-pb"]), strict=True):
+        store.save(task, part)
+    store.close()
+    return tmp_path / "r"
+
+
+@pytest.mark.parametrize("command", ["report", "plot"])
+def test_out_a_file_is_one_line_naming_it(tmp_path, capsys, command):
+    result = _small_result(tmp_path)
+    file = tmp_path / "a-file"
+    file.write_text("keep\n")
+    for out in (file, file / "sub"):
+        err = _one_line_error(capsys, main([command, str(result), "--out", str(out)]))
+        assert f"out: {out} cannot be a directory: {file} is a file" in err
+    assert file.read_text() == "keep\n"
+
+
+@pytest.mark.parametrize("command", ["report", "plot"])
+def test_a_score_window_longer_than_the_runs_is_refused(tmp_path, capsys, command):
+    result = _small_result(tmp_path)
+    err = _one_line_error(capsys, main([command, str(result), "--score", "last-999"]))
+    assert "score: last-999 takes 999 episodes of each run, but the shortest run here has 5" in err
+    assert not (result / "report.md").exists() and not (result / "curves.png").exists()
+    assert main([command, str(result), "--score", "last-5"]) == 0

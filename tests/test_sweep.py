@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -367,3 +368,20 @@ def test_a_sweep_over_a_field_named_as_a_table_column_reports_and_plots(tmp_path
     assert {"tau (swept)", "tau", "fraction"} <= set(profiles.columns)
     assert main(["report", str(out)]) == 0 and main(["plot", str(out)]) == 0
     assert (out / "profiles.png").read_bytes().startswith(b"\x89PNG")
+
+
+def _pid_frame(config, key):
+    """A task reporting the process it ran in."""
+    return pd.DataFrame({"key": [key], "pid": [os.getpid()]})
+
+
+def test_workers_are_bounded_and_capped_at_the_usable_cores(monkeypatch):
+    from experiments import parallel
+
+    with pytest.raises(ValueError, match=r"workers must be an integer in \[1, 1024\]; got 100000"):
+        parallel.run_tasks(_pid_frame, None, [(1,)], lambda k, f: None, workers=100000)
+    monkeypatch.setattr(parallel, "usable_cores", lambda: 1)
+    pids = []
+    parallel.run_tasks(_pid_frame, None, [(1,), (2,)], lambda k, f: pids.extend(f["pid"]),
+                       workers=2)
+    assert pids == [os.getpid()] * 2  # one core: the tasks ran here, not in 2 processes

@@ -374,6 +374,8 @@ def test_tune_command_errors(tmp_path, capsys):
     (["--confirm-runs", "200000"], "confirm: the confirmation (--confirm-runs 200000"),
     (["--confirm-seed", "-1"], "seed must be an integer in [0, inf]; got -1"),
     (["--sampler-seed", "-1"], "sampler_seed must be an integer in [0, "),
+    (["--objective", "last-999:base"], "objective: last-999 takes 999 episodes of each run, "
+     "but a trial runs 3"),
 ])
 def test_every_tune_option_is_checked_before_the_first_trial(tmp_path, capsys, options,
                                                              message):
