@@ -280,6 +280,21 @@ def _renamed_values(values, renamed: Mapping[str, str]):
     return values
 
 
+def _added_defaults(values, config):
+    """``values`` (an older manifest's config) with the fields that ``config``'s dataclass has
+    gained since, where ``config`` holds their defaults: such a directory is this config's."""
+    if not dataclasses.is_dataclass(config) or not isinstance(values, dict):
+        return values
+    out = dict(values)
+    for f in dataclasses.fields(config):
+        mine = getattr(config, f.name)
+        if f.name in out:
+            out[f.name] = _added_defaults(out[f.name], mine)
+        elif f.default is not dataclasses.MISSING and mine == f.default:
+            out[f.name] = json.loads(json.dumps(mine, default=str))
+    return out
+
+
 def _foreign(info: dict, want: str) -> str | None:
     """Why a verified record's check does not belong to hash ``want`` (None if it does)."""
     have = info.get("config_hash")
@@ -393,7 +408,7 @@ class ResultStore:
                 "output directory (--out)"
             )
         legacy = "hash_covers" not in old and old["config_hash"] == config_hash(self.config)
-        moved = _renamed_values(old["config"], self.renamed)
+        moved = _added_defaults(_renamed_values(old["config"], self.renamed), self.config)
         moved = (None if legacy or moved == old["config"]
                  or config_hash(moved, self.experiment) != self.hash else moved)
         if old["config_hash"] != self.hash and not legacy and moved is None:

@@ -108,3 +108,43 @@ def test_invariance_grid_runs_both_advices(tmp_path):
     assert len(frame) == 8
     text = (tmp_path / "summary.md").read_text()
     assert "the two forms of PIES" in text and "Fisher p vs Base" in text
+
+
+def test_the_authors_subtracted_xi_is_5_6e_17_after_five_subtractions():
+    from advice.shaping.dynamic import pies_xi, subtracted_xi
+
+    xs = [subtracted_xi(float(e), 5.0) for e in range(8)]
+    assert xs[5] == pytest.approx(5.55e-17, rel=0.01) and xs[5] > 0.0  # not 0, as theirs
+    assert xs[6:] == [0.0, 0.0] and pies_xi(5.0, 5.0) == 0.0
+    assert [subtracted_xi(float(e), 50.0) for e in (50, 51)] == [0.0, 0.0]  # E = 50: 0 there
+
+
+@pytest.mark.parametrize("xi, learns", [("exact", False), ("subtracted", True)])
+def test_with_the_authors_xi_phi_learns_one_more_episode(xi, learns):
+    """E = 5: the library's ξ is 0 in episode 5 and Φ is frozen; the authors' is 5.6e-17, and
+    Φ learns in that episode too."""
+    import numpy as np
+
+    from advice import Advisor, SarsaAgent, one_hot
+    from envs.counterexample import CounterexampleEnv
+
+    advisor = Advisor("pies", signal="counterexample/bad-v0", beta=0.2, xi_episodes=5,
+                      method_params={"xi": xi})
+    agent = SarsaAgent(4, one_hot((2, 2)), [advisor], runs=3, gamma=0.3, epsilon=0.1,
+                       alpha=0.1, seed=0, threads=1)
+    env = CounterexampleEnv(max_steps=100)
+    agent.run(env, 5, progress=False)
+    before = agent.phi.copy()
+    agent.run(env, 1, progress=False)  # episode 5
+    assert (not np.array_equal(agent.phi, before)) == learns
+
+
+def test_the_counterexample_takes_the_authors_xi(capsys):
+    from experiments.studies.counterexample import CounterexampleConfig, run_invariance_task
+
+    config = CounterexampleConfig(runs=2, episodes=6, variants=("pies",), xi_episodes=5,
+                                  pies_xi="subtracted")
+    frame = run_invariance_task(config, "bad", "pies")
+    assert len(frame) == 2 * 6
+    with pytest.raises(ValueError, match="pies_xi must be one of 'exact', 'subtracted'"):
+        CounterexampleConfig(pies_xi="authors")

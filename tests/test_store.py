@@ -348,3 +348,30 @@ def test_records_of_before_ids_load_with_their_labels_read_back_as_ids(tmp_path)
     # A record of now is read as written: an id that looks like nothing is left alone.
     store.save("base", frame("Base"))
     assert set(store.load("base").variant) == {"Base"}
+
+
+def test_a_directory_written_before_a_field_was_added_resumes_at_its_default(tmp_path):
+    """CounterexampleConfig gained ``pies_xi``: a directory without it is this config's when
+    the field is at its default ("exact"), and another configuration otherwise."""
+    from experiments.studies.counterexample import CounterexampleConfig
+
+    config = CounterexampleConfig(runs=2, episodes=3, variants=("base",))
+    out = tmp_path / "old"
+    store = ResultStore(out, config, experiment="counterexample", tasks=["bad/base"])
+    store.save("bad/base", frame("base"))
+    store.close()
+    manifest = json.loads((out / "manifest.json").read_text())
+    del manifest["config"]["pies_xi"]  # as written before the field existed
+    old_hash = config_hash(manifest["config"], "counterexample")
+    manifest["config_hash"] = old_hash
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    check = out / "records" / "bad_base.csv.check"
+    check.write_text(json.dumps(dict(json.loads(check.read_text()), config_hash=old_hash)))
+    with pytest.raises(ConfigMismatchError, match="another configuration"):
+        ResultStore(out, dataclasses.replace(config, pies_xi="subtracted"),
+                    experiment="counterexample", tasks=["bad/base"])
+    store = ResultStore(out, config, experiment="counterexample", tasks=["bad/base"])
+    assert store.has("bad/base")  # kept, not recomputed
+    store.close()
+    assert json.loads((out / "manifest.json").read_text())["migrated_from"] == old_hash
+    assert len(load_results(out)) == 6

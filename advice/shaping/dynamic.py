@@ -47,12 +47,15 @@ from advice.values import add, trace_update, value
 __all__ = [
     "DYNAMIC_PB_VF", "CORRECTED_DPBA", "PIES", "PIES_ON_POLICY", "PIES_BOOTSTRAPS", "make_pies",
     "learn_phi", "learn_phi_towards", "eq13", "dynamic_shaping", "initial_phi_bias",
-    "current_phi_bias", "pies_bias", "pies_xi", "pies_learn", "phi_greedy_action",
+    "current_phi_bias", "pies_bias", "pies_xi", "pies_xi_of", "subtracted_xi", "pies_learn",
+    "phi_greedy_action", "PIES_XI_FORMS",
 ]
 
 #: How PIES's Φ bootstraps: on an ε-greedy action on Φ(s', ·) (the authors' code), or on the
 #: behaviour action a' (Eqs. 10-12 as dynamic advice learns Φ).
 PIES_BOOTSTRAPS = ("phi-greedy", "behaviour")
+#: How PIES's ξ is computed (:func:`make_pies`'s ``xi``).
+PIES_XI_FORMS = ("exact", "subtracted")
 
 
 @njit(cache=True, inline="always")
@@ -123,9 +126,35 @@ def pies_xi(episode, xi_episodes):
 
 
 @njit(cache=True, inline="always")
+def subtracted_xi(episode, xi_episodes):
+    """ξ as the authors' code computes it: 1.0 less 1/E once per episode, in floating point.
+
+    After E subtractions it is not always 0: with E = 5 it is 5.6e-17 in episode 5 (so Φ
+    learns one more episode and its tiny bias breaks the ties of Q); it is 0 from the next
+    subtraction on (their ``if self.xi > 0`` stops both).
+    """
+    if xi_episodes <= 0:
+        return 0.0
+    xi = 1.0
+    step = 1.0 / xi_episodes
+    for _ in range(int(min(episode, xi_episodes + 1.0))):
+        xi = max(0.0, xi - step)
+    return xi
+
+
+@njit(cache=True, inline="always")
+def pies_xi_of(episode, params):
+    """PIES's ξ in ``episode`` for the method's ``params``: :func:`pies_xi`, or
+    :func:`subtracted_xi` where ``params[4]`` = 1 (``xi="subtracted"``)."""
+    if params.shape[0] > 4 and params[4] == 1.0:
+        return subtracted_xi(episode, params[0])
+    return pies_xi(episode, params[0])
+
+
+@njit(cache=True, inline="always")
 def pies_bias(state, idx, ctx, adv, signal, potential, qs):
     """qs −= ξ Φ_t(s, ·), ξ falling linearly from 1 to 0 over ``params[0]`` episodes (PIES)."""
-    xi = pies_xi(ctx.episode, adv.params[0])
+    xi = pies_xi_of(ctx.episode, adv.params)
     if xi > 0.0:
         for b in range(qs.shape[0]):
             qs[b] -= xi * value(adv.phi, idx, b)
@@ -162,12 +191,12 @@ def phi_greedy_action(phi, idx, epsilon, rng):
 def pies_learn(tr, ctx, adv, signal, potential):
     """PIES's Φ update; returns Φ_t(s, a), before it.
 
-    ``params`` = (E, bootstrap, phi_epsilon, learn_after_xi): with ``learn_after_xi`` = 0, Φ is
+    ``params`` = (E, bootstrap, phi_epsilon, learn_after_xi, xi): with ``learn_after_xi`` = 0, Φ is
     left alone once ξ = 0; ``bootstrap`` = 1 bootstraps on an action drawn ε-greedily on
     Φ_t(s', ·) (ε = ``phi_epsilon``, or the agent's current ε when it is < 0), 0 on the
     behaviour action a' (Eq. 12). A terminal s' draws nothing.
     """
-    if adv.params[3] == 0.0 and pies_xi(ctx.episode, adv.params[0]) == 0.0:
+    if adv.params[3] == 0.0 and pies_xi_of(ctx.episode, adv.params) == 0.0:
         return value(adv.phi, tr.idx, tr.a)  # Φ no longer learns: Φ_t(s, a)
     if adv.params[1] == 0.0 or tr.terminal:
         return learn_phi_towards(tr, ctx, adv, signal, tr.a2)
@@ -199,6 +228,7 @@ def _pies_check(advisor, gamma: float, bootstrap: str) -> None:
 
 def make_pies(
     bootstrap: str = "phi-greedy", phi_epsilon: float | None = None, learn_after_xi: bool = False,
+    xi: str = "exact",
 ) -> ShapingMethod:
     """PIES (Behboudian et al. 2020) with the form of Φ's learning chosen.
 
@@ -211,6 +241,9 @@ def make_pies(
             ``bootstrap="phi-greedy"``.
         learn_after_xi: Whether Φ keeps learning once ξ = 0 (the authors' code: False; it no
             longer affects the agent either way).
+        xi: How ξ is computed: ``"exact"`` (the default), max(0, 1 − e/E);
+            ``"subtracted"``, as the authors' code: 1.0 less 1/E once per episode in floating
+            point (:func:`subtracted_xi`: 5.6e-17, not 0, in episode 5 with E = 5).
 
     The id is ``pies`` for the Φ-greedy bootstrap and ``pies-on-policy`` for the behaviour one.
     """
@@ -233,16 +266,21 @@ def make_pies(
             )
     if not isinstance(learn_after_xi, bool):
         raise ValueError(f"learn_after_xi must be True or False; got {learn_after_xi!r}")
+    if xi not in PIES_XI_FORMS:
+        raise ValueError(f"xi must be one of {', '.join(map(repr, PIES_XI_FORMS))} for PIES; "
+                         f"got {xi!r}")
     greedy = bootstrap == "phi-greedy"
     eps_text = "the agent's ε" if phi_epsilon is None else f"ε = {phi_epsilon:g}"
     form = f"Φ on an ε-greedy action on Φ(s', ·) ({eps_text})" if greedy else "Φ on a'"
     form += ", learning after ξ = 0" if learn_after_xi else ", frozen at ξ = 0"
-    default = (greedy and phi_epsilon is None and not learn_after_xi) or (
-        not greedy and learn_after_xi)
+    if xi == "subtracted":
+        form += ", ξ less 1/E per episode in floating point"
+    default = xi == "exact" and ((greedy and phi_epsilon is None and not learn_after_xi) or (
+        not greedy and learn_after_xi))
     label = ("PIES" if greedy else "PIES on-policy") if default else f"PIES ({form})"
     params = np.array([
         0.0, 1.0 if greedy else 0.0, -1.0 if phi_epsilon is None else float(phi_epsilon),
-        1.0 if learn_after_xi else 0.0,
+        1.0 if learn_after_xi else 0.0, 1.0 if xi == "subtracted" else 0.0,
     ])
 
     return ShapingMethod(

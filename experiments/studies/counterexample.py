@@ -33,7 +33,8 @@ from scipy import stats
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
 from advice.features import FeatureKernel
-from advice.validation import check_int, check_names, check_number
+from advice.shaping.dynamic import PIES_XI_FORMS
+from advice.validation import check_choice, check_int, check_names, check_number
 from envs.counterexample import CounterexampleEnv
 from experiments.config import check_bounds
 from experiments.labels import method_labels, relabel
@@ -159,6 +160,9 @@ class CounterexampleConfig:
     xi_episodes; "VARIANT: ..." for both advices)."""
     seed: int = 0
     """Root seed; run i of every task uses the i-th spawned SeedSequence."""
+    pies_xi: str = "exact"
+    """PIES's ξ: "exact", max(0, 1 − e/E); "subtracted", 1.0 less 1/E per episode in floating
+    point as the authors' code computes it (5.6e-17, not 0, in episode 5 with E = 5)."""
 
     #: The advice signal of each advice (``"bad"``, ``"good"``).
     ADVICE: ClassVar[dict[str, str]] = {"bad": "counterexample/bad-v0",
@@ -166,6 +170,7 @@ class CounterexampleConfig:
 
     def __post_init__(self):
         check_common(self)
+        check_choice("pies_xi", self.pies_xi, PIES_XI_FORMS)
 
     def env(self) -> CounterexampleEnv:
         """The 2 × 2 task of this config."""
@@ -209,6 +214,9 @@ def run_invariance_task(config, advice: str, variant: str) -> pd.DataFrame:
     advisors = []
     if variant != "base":
         extra = {"xi_episodes": p["xi_episodes"]} if variant.startswith("pies") else {}
+        xi = getattr(config, "pies_xi", "exact")
+        if extra and xi != "exact":
+            extra["method_params"] = {"xi": xi}
         advisors = [Advisor(variant, signal=config.ADVICE[advice], c=config.c, beta=p["beta"],
                             **extra)]
     env = config.env()
