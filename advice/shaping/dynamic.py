@@ -130,8 +130,8 @@ def subtracted_xi(episode, xi_episodes):
     """ξ as the authors' code computes it: 1.0 less 1/E once per episode, in floating point.
 
     After E subtractions it is not always 0: with E = 5 it is 5.6e-17 in episode 5 (so Φ
-    learns one more episode and its tiny bias breaks the ties of Q); it is 0 from the next
-    subtraction on (their ``if self.xi > 0`` stops both).
+    learns one more episode and its tiny bias breaks the ties of Q); it is 0 (clipped) from
+    the next subtraction on.
     """
     if xi_episodes <= 0:
         return 0.0
