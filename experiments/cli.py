@@ -249,11 +249,20 @@ def _aggregate_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _list(args) -> int:
+    import warnings
+
     from advice import combinations, methods, potentials, signals
 
     for registry in (signals, potentials, methods, combinations):
         print(f"{registry.kind}s:")
-        for id in registry.ids():
+        with warnings.catch_warnings(record=True) as found:
+            warnings.simplefilter("always")
+            ids = registry.ids()
+        ended = set(registry.exits().values())  # each gets the error line below instead
+        for w in found:
+            if str(w.message) not in ended:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        for id in ids:
             spec = registry.spec(id)
             obj = spec.load()
             doc = getattr(obj, "description", None) or (obj.__doc__ or "").strip().split("\n")[0]

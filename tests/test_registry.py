@@ -213,3 +213,4 @@ def test_advice_list_names_a_plugin_that_calls_sys_exit_and_exits_2(tmp_path):
     last = run.stderr.strip().splitlines()[-1]
     assert last.startswith("advice: error: advice signal plugin 'exiting/signal-v0' of package "
                            "'exiting-plugin'") and "sys.exit(3)" in last
+    assert run.stderr.count("sys.exit(3)") == 1  # said once, as the error
