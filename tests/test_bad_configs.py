@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 from advice import methods, potentials, signals
 from advice.ensemble import LEARNING
 from advice.schedules import EVERY, FORMS
+from advice.shaping.dynamic import PIES_XI_FORMS
 from envs.cart_pole import INTEGRATORS
 from envs.cart_pole_plugins import CART_POLE_VARIABLES
 from experiments.config import (
@@ -48,7 +49,8 @@ CHOICES = {"alpha_every": EVERY, "alpha_form": FORMS, "traces": ("replacing", "a
            "signal": tuple(signals.ids()), "potential": tuple(potentials.ids()),
            "method": tuple(m for m in methods.ids() if methods.make(m).needs_signal),
            "ensemble_learning": LEARNING, "grid_good": tuple(signals.ids()),
-           "grid_bad": tuple(signals.ids()), "grid_confidence": ("gap", "error")}
+           "grid_bad": tuple(signals.ids()), "grid_confidence": ("gap", "error"),
+           "pies_xi": PIES_XI_FORMS}
 #: The names each list-of-names field allows (others: the names of its default).
 SIGNALS = tuple(signals.ids())
 NAMES = {"tiling": CART_POLE_VARIABLES, "cp_tiling": CART_POLE_VARIABLES,
