@@ -398,7 +398,7 @@ def test_every_tune_option_is_checked_before_the_first_trial(tmp_path, capsys, o
 # ----------------------------------------------------------------------------- the journal
 
 
-def _records(out) -> dict[str, bytes]:
+def _record_bytes(out) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in sorted((Path(out) / "records").iterdir())}
 
 
@@ -430,7 +430,7 @@ def test_a_journal_that_disagrees_with_the_records_is_rebuilt_from_them(tmp_path
 
     out = tmp_path / "t"
     tune("fake", trials=2, out=out, **ARGS)
-    before, records = _finished(out), _records(out)
+    before, records = _finished(out), _record_bytes(out)
     _damage_journal(out, tmp_path, how)
     with pytest.warns(RecordWarning, match=r"study\.journal disagreed with the trial records "
                       r"beside it \(.*\): it was rebuilt from the 2 verified trial records"
@@ -440,7 +440,7 @@ def test_a_journal_that_disagrees_with_the_records_is_rebuilt_from_them(tmp_path
         assert "its line 3 is not JSON" in str(caught[0].message)
     after = _finished(out)
     assert {n: after[n] for n in before} == before  # the records' trials, as they were told
-    assert {k: v for k, v in _records(out).items() if k in records} == records  # untouched
+    assert {k: v for k, v in _record_bytes(out).items() if k in records} == records  # untouched
     assert sorted(after) == [0, 1, 2] and list(table.state) == ["COMPLETE"] * 3
     for number, (params, value, _) in after.items():  # every value is its record's
         frame = load_results(out)
