@@ -399,8 +399,9 @@ def load_step(
     """The generated step module with these kernels as its globals, loaded once per process.
 
     Named after a hash of ``salt``, the library (:func:`library_fingerprint`), every
-    kernel's fingerprint and the advisors' labels (the file's text); written to the cache folder and compiled with numba's cache, or, if
-    the folder cannot be written, compiled in memory with one :class:`CacheWarning`.
+    kernel's fingerprint and the advisors' labels (the file's text); written to the cache
+    folder and compiled with numba's cache, or, if the folder cannot be written, compiled in
+    memory with one :class:`CacheWarning`.
 
     Args:
         kernels: The step's kernels other than the advisors' (features, environment, rule),

@@ -10,11 +10,17 @@ import sys
 from pathlib import Path
 from typing import get_type_hints
 
-from experiments.config import field_docs, from_dict, load_toml, parse_value, read_toml
-from experiments.plots import FORMATS
-from experiments.results import RESULTS, result_spec, run_result
-
 __all__ = ["main"]
+
+
+def _import_commands() -> None:
+    """Import what the commands need (the studies, numba, pandas: about 2 s), called inside
+    :func:`main`'s handling of Ctrl-C: this module itself imports only the standard library."""
+    global FORMATS, RESULTS, field_docs, from_dict, load_toml, parse_value, read_toml
+    global result_spec, run_result
+    from experiments.config import field_docs, from_dict, load_toml, parse_value, read_toml
+    from experiments.plots import FORMATS
+    from experiments.results import RESULTS, result_spec, run_result
 
 
 def _config_options(parser: argparse.ArgumentParser, cls) -> None:
@@ -252,15 +258,30 @@ def _aggregate_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _list(args) -> int:
+    import warnings
+
     from advice import combinations, ensemble_rules, methods, potentials, signals
 
     for registry in (signals, potentials, methods, combinations, ensemble_rules):
         print(f"{registry.kind}s:")
-        for id in registry.ids():
+        with warnings.catch_warnings(record=True) as found:
+            warnings.simplefilter("always")
+            ids = registry.ids()
+        ended = set(registry.exits().values())  # each gets the error line below instead
+        for w in found:
+            if str(w.message) not in ended:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+        for id in ids:
             print(f"  {id:22s} {_plugin_line(registry, id)}")
     print("results:")
     for name in RESULTS:
         print(f"  {name}")
+    exits = [text for registry in (signals, potentials, methods, combinations, ensemble_rules)
+             for text in registry.exits().values()]
+    if exits:  # the others are listed above; these would have ended the host
+        for text in exits:
+            print(f"advice: error: {_one_line(text)}", file=sys.stderr)
+        return 2
     return 0
 
 
@@ -316,7 +337,21 @@ def _cache(args) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``advice`` command."""
+    """Entry point of the ``advice`` command.
+
+    Every error of the library is one line on standard error and exit 2; Ctrl-C, wherever it
+    lands from the first import on, is one line and exit 130.
+    """
+    try:
+        _import_commands()
+        return _main(sys.argv[1:] if argv is None else list(argv))
+    except KeyboardInterrupt:
+        print("advice: interrupted; the records finished so far are kept (re-run the same "
+              "command to resume)", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(
         prog="advice",
         description="Potential-based advice (Harutyunyan et al. 2015): reproduce, run, sweep, "
@@ -431,7 +466,6 @@ def main(argv=None) -> int:
         help="agent-steps/s of the library vs a plain Python baseline (options: "
         "advice benchmark --help)",
     )
-    argv = sys.argv[1:] if argv is None else list(argv)
     try:
         from experiments.resources import check_environment
 
@@ -445,10 +479,6 @@ def main(argv=None) -> int:
             os.environ["ADVICE_LOCK_WAIT"] = str(args.wait)
             check_environment()
         return args.func(args)
-    except KeyboardInterrupt:
-        print("advice: interrupted; the records finished so far are kept (re-run the same "
-              "command to resume)", file=sys.stderr)
-        return 130
     except MemoryError as exc:
         from experiments.resources import InsufficientMemoryError
 

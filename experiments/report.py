@@ -35,7 +35,7 @@ from experiments.aggregates import (
     window_spec,
 )
 from experiments.config import from_dict, parse_value
-from experiments.grids import grid_points, make_grid, point_columns, point_config
+from experiments.grids import SWEPT_SUFFIX, grid_points, make_grid, point_columns, point_config
 from experiments.labels import method_label, relabel
 from experiments.latex import latex_text, to_latex
 from experiments.plots import (
@@ -71,6 +71,13 @@ __all__ = [
 MEASURES = ("steps", "return", "shaping", "truncated", "team_steps")
 #: Record columns that are neither measures nor conditions.
 NOT_CONDITIONS = ("record", "point", "run", "episode", "agent", "trial")
+#: Columns of the report's own tables (summary, aggregates, profiles, improvement, effects),
+#: which a group column must not take.
+TABLE_COLUMNS = frozenset({
+    "variant", "run", "runs", "runs_x", "runs_y", "score", "n", "tau", "fraction", "low",
+    "high", "mean", "IQM", "probability", "x", "y", "a", "b", "d_av", "d_z", "mean_diff",
+    "comparison", "at", "of", "t", "p", "p_holm", "significant",
+})
 
 
 def _fmt(value) -> str:
@@ -171,7 +178,11 @@ def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "r
     out["variant"] = label
     for c in ("run", "episode", *measures):
         out[c] = frame[c]
-    return out, groups, manifest
+    # A swept field named as a column of the tables (tau, runs, score, ...) keeps its values
+    # under "<field> (swept)", as a record's column of that name does.
+    shown = {c: c + SWEPT_SUFFIX for c in groups if c in TABLE_COLUMNS}
+    out = out.rename(columns=shown)
+    return out, [shown.get(c, c) for c in groups], manifest
 
 
 def _only_variants(frame: pd.DataFrame, variants, path) -> pd.DataFrame:
@@ -358,6 +369,40 @@ def _window_words(score: str) -> str:
     return f"the {first} {n} episodes"
 
 
+def check_score(frame: pd.DataFrame, groups, score: str) -> None:
+    """Refuse a ``first-N`` or ``last-N`` score longer than the shortest run of ``frame``.
+
+    Raises:
+        ValueError: The window is unknown, or takes more episodes than a run has.
+    """
+    window = window_spec(score)
+    if not isinstance(window, tuple):
+        return
+    n = abs(window[0]) if window[1] is None else window[1]
+    keys = [*groups, "variant", "run"]
+    shortest = int(frame.groupby(keys, sort=False, dropna=False)["episode"].nunique().min())
+    if n > shortest:
+        raise ValueError(f"score: {score} takes {n} episodes of each run, but the shortest run "
+                         f"here has {shortest}; give at most {score.split('-')[0]}-{shortest}, "
+                         "or overall or final")
+
+
+def output_directory(out: str | Path) -> Path:
+    """``out`` as the directory a report or figures go to, made if missing.
+
+    Raises:
+        ValueError: ``out``, or a directory on its way, is a file.
+    """
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        on_way = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), out)
+        raise ValueError(f"out: {out} cannot be a directory: {on_way} is a file; give --out "
+                         "a directory (made if missing)") from None
+    return out
+
+
 def _tagged(table: pd.DataFrame, groups, key) -> pd.DataFrame:
     table = table.copy()
     for i, (c, v) in enumerate(zip(groups, key, strict=True)):
@@ -513,7 +558,8 @@ def report_results(
         The markdown text of ``report.md``.
     """
     frame, groups, manifest = prepare_results(path, value, on_invalid, variants)
-    out = Path(path if out is None else out)
+    check_score(frame, groups, score)
+    out = output_directory(path if out is None else out)
     config = manifest.get("config") or {}
     experiment = manifest.get("experiment") or "result"
     parts = []
@@ -530,7 +576,7 @@ def report_results(
         names = [p["name"] for p in config["space"]]
         parts += [f"# Tuning study of {config['result']} over {', '.join(names)}: {value} per "
                   "episode, per trial", ""]
-        paired = not {"seed", "runs"} & set(groups)
+        paired = not {"seed", "runs"} & {c.removesuffix(SWEPT_SUFFIX) for c in groups}
     else:
         parts += [f"# {experiment}: {value} per episode", ""]
         parts += ["Configuration: " + ", ".join(f"{k} = {v}" for k, v in config.items()), ""]
@@ -674,7 +720,8 @@ def plot_results(
     figure_format(f"figure.{fmt}")  # a format this writes, before any work
     check_fraction("confidence", confidence)
     frame, groups, manifest = prepare_results(path, value, on_invalid, variants)
-    out = Path(path if out is None else out)
+    check_score(frame, groups, score)
+    out = output_directory(path if out is None else out)
     config = manifest.get("config") or {}
     experiment = manifest.get("experiment")
     level = f"{confidence:.0%}" if round(confidence * 100, 6).is_integer() else f"{confidence:g}"
