@@ -67,12 +67,27 @@ def test_the_step_calls_advisor_i_s_kernels():
 def test_agents_with_the_same_plugins_share_one_generated_step():
     def make(signal, runs):
         return SarsaAgent(4, one_hot((3, 3)), [Advisor("dynamic-pb-vf", signal=signal)],
-                          runs=runs, seed=0)
+                          runs=runs, seed=0, jit="specialised")
 
     one, two = make("grid/right-down-v0", 1), make("grid/right-down-v0", 3)
     other = make("grid/right-v0", 1)
     assert one._step() is two._step()
     assert one._step() is not other._step()
+
+
+def test_every_generic_step_runs_one_compiled_loop_and_shares_kernels():
+    """The generic tier: agents of any plugins share the one loop module, and a kernel in the
+    same role is compiled once (one address)."""
+    def make(signal):
+        return SarsaAgent(4, one_hot((3, 3)), [Advisor("dynamic-pb-vf", signal=signal)],
+                          seed=0, jit="generic")
+
+    one, two, other = make("grid/right-down-v0"), make("grid/right-down-v0"), make("grid/right-v0")
+    assert one._step()._module is other._step()._module
+    assert np.array_equal(one._step().table.kernels, two._step().table.kernels)
+    rows = one._step().table.kernels, other._step().table.kernels
+    assert np.array_equal(rows[0][:3], rows[1][:3])  # the same method's kernels
+    assert rows[0][3, 0] != rows[1][3, 0]  # another signal
 
 
 @pytest.mark.parametrize("params, shape", [(np.zeros((2, 2)), r"\(2, 2\)"), (5.0, r"\(\)")])

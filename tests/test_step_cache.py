@@ -257,15 +257,19 @@ def test_configurations_alike_but_for_their_labels_do_not_recompile_when_they_al
 
 DAMAGE = """
 import json, sys, warnings
-from advice import Advisor, SarsaAgent, one_hot
+import numpy as np
+from advice import Advisor, SarsaAgent, one_hot, step_cache
 from advice.step_cache import CacheWarning
 from envs import GridWorldEnv
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always", CacheWarning)
     agent = SarsaAgent(4, one_hot((4, 4)), [Advisor("non-pb-advice", signal="grid/down-v0")],
                        runs=2, seed=3, threads=1, jit="generic")
-    log = agent.run(GridWorldEnv(size=4, max_steps=30), 2, progress=False)
-print(json.dumps({"steps": log.steps.tolist(), "q": agent.q.sum(),
+    agent._generic(GridWorldEnv(size=4).kernel())  # every kernel compiled or loaded
+signal = next(m for n, m in step_cache._MODULES.items()
+              if n.startswith("advice_fn_") and "role: signal" in m.__doc__)
+s = np.zeros(2)
+print(json.dumps({"down": signal.fn(s, 2, s, s), "up": signal.fn(s, 0, s, s),
                   "warnings": [str(w.message) for w in caught
                                if issubclass(w.category, CacheWarning)]}))
 """
@@ -280,27 +284,29 @@ def _damage_run(cache):
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("damage", ["garbage index", "truncated data", "garbage source"])
-def test_a_damaged_cache_entry_is_compiled_again_with_one_warning_naming_it(tmp_path, damage):
+def test_a_damaged_cache_entry_is_compiled_again_with_one_warning_naming_it(tmp_path):
+    """A garbage index or a truncated data file: removed, one warning naming it, compiled
+    again and cached whole; a garbage generated source: rewritten."""
     cache = tmp_path / "cache"
     clean = _damage_run(cache)
-    assert clean["warnings"] == []
-    kernels = sorted(cache.glob("advice_fn_*.py"))
-    signal = next(p for p in kernels if "role: signal" in p.read_text())
-    if damage == "garbage source":
-        signal.write_bytes(b"\xff\xfe garbage \x00")
-    else:
-        suffix = ".nbi" if damage == "garbage index" else ".nbc"
-        target = next((cache / "__pycache__").glob(f"{signal.stem}*{suffix}"))
-        target.write_bytes(b"garbage" if suffix == ".nbi" else target.read_bytes()[:20])
-    again = _damage_run(cache)
-    assert again["steps"] == clean["steps"] and again["q"] == clean["q"]
-    if damage == "garbage source":  # rewritten from the library: nothing to warn about
-        assert again["warnings"] == [] and "role: signal" in signal.read_text()
-    else:
-        (message,) = again["warnings"]
-        assert signal.stem in message and "compiling it again" in message
-        assert _damage_run(cache)["warnings"] == []  # cached again, whole
+    assert clean["warnings"] == [] and (clean["down"], clean["up"]) == (1.0, 0.0)
+    signal = next(p for p in sorted(cache.glob("advice_fn_*.py"))
+                  if "role: signal" in p.read_text())
+    for damage in ("garbage index", "truncated data", "garbage source"):
+        if damage == "garbage source":
+            signal.write_bytes(b"\xff\xfe garbage \x00")
+        else:
+            suffix = ".nbi" if damage == "garbage index" else ".nbc"
+            target = next((cache / "__pycache__").glob(f"{signal.stem}*{suffix}"))
+            target.write_bytes(b"garbage" if suffix == ".nbi" else target.read_bytes()[:20])
+        again = _damage_run(cache)
+        assert (again["down"], again["up"]) == (1.0, 0.0), damage
+        if damage == "garbage source":  # rewritten from the library: nothing to warn about
+            assert again["warnings"] == [] and "role: signal" in signal.read_text()
+        else:
+            (message,) = again["warnings"]
+            assert signal.stem in message and "compiling it again" in message, damage
+        assert _damage_run(cache)["warnings"] == [], damage  # cached again, whole
 
 
 def test_a_cache_folder_others_can_write_is_refused_unless_declared_shared(
