@@ -580,7 +580,6 @@ class SarsaAgent:
         every, form = self.step_size.codes
         bar = progress_bar(n_episodes, progress, f"{ek.name} x{self.runs} runs", "episode")
         ep, chunk, promotion = 0, 1, None
-        began_run = time.perf_counter()
         try:
             # Episodes go to the compiled loop in chunks that grow while a call takes under
             # 0.1 s: the progress bar moves and Ctrl-C is heard, at little call overhead.
@@ -602,8 +601,10 @@ class SarsaAgent:
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(steps=f"{steps[:, ep - 1].mean():.0f}")
-                if tier == "generic" and promotion is None and self._promote(ek):
-                    ahead = (time.perf_counter() - began_run) / ep * (n_episodes - ep)
+                if tier == "generic" and promotion is None and ep > n and self._promote(ek):
+                    # the work ahead at this chunk's speed (not the first chunk's: it may
+                    # have waited for the generic step's own compilation)
+                    ahead = (time.perf_counter() - began) / n * (n_episodes - ep)
                     if ahead > self.promote_after:
                         promotion = tiers.Promotion(
                             self._specialised(ek), "run_episodes",

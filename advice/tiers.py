@@ -34,8 +34,10 @@ __all__ = ["JIT_CHOICES", "PROMOTE_AFTER", "jit_choice", "compiled", "Promotion"
 
 JIT_CHOICES = ("auto", "generic", "specialised")
 #: Seconds of generic work still ahead of a run above which ``auto`` compiles the specialised
-#: step in the background (it takes ~10-20 s of one core; the generic step keeps running).
-PROMOTE_AFTER = 3.0
+#: step in the background. About what that compilation costs (10-20 s of one core, while the
+#: generic step keeps running): a shorter run would end before the specialised step is ready,
+#: and its compilation would only have taken a core from the run.
+PROMOTE_AFTER = 15.0
 
 
 def jit_choice(value: str | None) -> str:
