@@ -141,11 +141,11 @@ class SarsaAgent:
             (:class:`EpisodeLog` ``opinions``, ``followed``); costs a second pass over the
             biases at every step.
         jit: Which compiled step runs (:mod:`advice.tiers`): ``"generic"`` (compiled once per
-            machine, the plugins' kernels passed at run time: a new set of plugins starts at
-            once), ``"specialised"`` (every kernel inlined: fastest per step, a new set
-            compiles for ~10-20 s once per machine) or ``"auto"`` (the default, or the
-            environment variable ``ADVICE_JIT``): the specialised step when it is already
-            compiled, else the generic one, and on a long run the specialised step compiled in
+            machine, the plugins' kernels passed at run time: a new set of plugins compiles
+            only its own small kernels; slower per step), ``"specialised"`` (every kernel
+            inlined: fastest per step, a new set compiles for ~10-20 s once per machine) or
+            ``"auto"`` (the default, or the environment variable ``ADVICE_JIT``): the
+            specialised step when it is already compiled, else the generic one, and on a long run the specialised step compiled in
             a background thread and swapped in between episodes. Every choice gives the same
             results, bit for bit.
     """
@@ -301,6 +301,8 @@ class SarsaAgent:
         self._entries = {}
         self._python_steps = {}  # the Python API's step, by unit_weights
         self._generic_steps = {}  # the generic step, by environment kernels
+        self._api_tier = None  # the tier act/learn started in
+        self._promoted: set = set()  # environments whose specialised step auto compiled
         self.tier_log: list[tuple[int, str]] = []  # (episode, tier) where a tier took over
 
     @property
@@ -494,7 +496,7 @@ class SarsaAgent:
         (default: the one :meth:`_tier` picks): a :class:`advice.generic_step.GenericStep`
         or the generated specialised module; both have the same entry points."""
         if tier is None and ek is None:  # the Python API keeps the tier it started in
-            tier = self._api_tier = getattr(self, "_api_tier", None) or self._tier()
+            tier = self._api_tier = self._api_tier or self._tier()
         if (tier or self._tier(ek)) == "generic":
             return self._generic(ek)
         return self._specialised(ek)
@@ -625,11 +627,7 @@ class SarsaAgent:
 
     def _promote(self, ek) -> bool:
         """Whether ``auto`` may still compile the specialised step for ``ek`` (once per env)."""
-        if self.jit != "auto":
-            return False
-        if not hasattr(self, "_promoted"):
-            self._promoted = set()
-        return (ek.step, ek.reset) not in self._promoted
+        return self.jit == "auto" and (ek.step, ek.reset) not in self._promoted
 
     def _episode_outputs(self, n_episodes: int) -> tuple:
         """The compiled loop's output arrays for ``n_episodes`` (``kernels.run_episodes``)."""

@@ -5,20 +5,25 @@ The specialised step (:mod:`advice.step_cache`) inlines every kernel of a set of
 one function: fastest per step, but every new set costs a compilation of the whole step
 (~10-20 s of CPU). This step is the other tier. Its loop is :mod:`advice.kernels`' own
 (``run_episodes``, ``act_batch``, ``learn_batch``), compiled *once per machine* with numba's
-cache, and it calls the plugins' kernels through numba's first-class function types: each
-kernel is compiled on its own, with the explicit signature of its role (:data:`ROLES`), as a
-small cached function. A set of plugins never seen before then pays only for compiling its own
-small kernels, and a kernel seen before (in any set) is loaded from the cache.
+cache, and it calls the plugins' kernels by address: each kernel is compiled on its own, with
+the explicit signature of its role (:data:`ROLES`), as a small cached function, and the loop
+calls it through an intrinsic in numba's own calling convention (``call_<role>``; a method
+kernel calls its signal and potential as first-class functions made from their addresses). A
+set of plugins never seen before then pays only for compiling its own small kernels, and a
+kernel seen before (in any set) is loaded from the cache. (numba's first-class function values
+would also cache, but every call site of one compiles a fallback through the Python object and
+every value is looked up through Python when the loop is called: plain int64 addresses avoid
+both.)
 
 The loop finds the advisors' kernels in the advisors' table: :class:`GenericTable` is the
-:class:`advice.protocol.AdvisorTable` with a :class:`PluginKernels` of tuples of first-class
-functions, one entry per advisor, padded to :data:`MAX_ADVISORS` so that one compiled loop
-serves any number of advisors up to it (more use the specialised step). Calls through a
-function pointer are not inlined, so this tier is slower per step (``advice benchmark`` prints
-both); the results are the same, bit for bit: the same kernels do the same floating-point
-operations in the same order (numba compiles without fast-math, so no operation is fused or
-reordered across the call boundary), and the combination rule's weights multiply by the
-weight as the general specialised step does (w × x = x exactly when w = 1).
+:class:`advice.protocol.AdvisorTable` with an int64 array of the kernels' addresses, one column
+per advisor, padded to :data:`MAX_ADVISORS` so that one compiled loop serves any number of
+advisors up to it (more use the specialised step). Calls through an address are not inlined,
+so this tier is slower per step (``advice benchmark`` prints both); the results are the same,
+bit for bit: the same kernels do the same floating-point operations in the same order (numba
+compiles without fast-math, so no operation is fused or reordered across the call boundary),
+and the combination rule's weights multiply as the general specialised step's do (w × x = x
+exactly when w = 1).
 
 What is cached, and under which name (in :func:`advice.step_cache.cache_dir`):
 
