@@ -145,9 +145,9 @@ class SarsaAgent:
             only its own small kernels; slower per step), ``"specialised"`` (every kernel
             inlined: fastest per step, a new set compiles for ~10-20 s once per machine) or
             ``"auto"`` (the default, or the environment variable ``ADVICE_JIT``): the
-            specialised step when it is already compiled, else the generic one, and on a long run the specialised step compiled in
-            a background thread and swapped in between episodes. Every choice gives the same
-            results, bit for bit.
+            specialised step when it is already compiled, else the generic one, and on a long
+            run the specialised step compiled in a background thread and swapped in between
+            episodes. Every choice gives the same results, bit for bit.
     """
 
     def __init__(
