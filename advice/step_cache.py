@@ -159,7 +159,9 @@ def kernel_fingerprint(kernel: Any) -> str:
                     scope[name] = cell.cell_contents
                 except ValueError:  # an empty cell
                     continue
-        names = _names(func.__code__)
+        # the closure's variables too (a kernel made by a factory, like the sum signal's
+        # pairs: the same source, other kernels and constants inside)
+        names = _names(func.__code__) | set(func.__code__.co_freevars)
         for name in sorted(names):
             if name not in scope:
                 continue

@@ -149,10 +149,12 @@ def test_the_environment_variable_moves_the_cache_and_info_and_clear_see_it(
 
 
 def test_cache_commands(tmp_path, monkeypatch, capsys):
+    from advice import generic_step
     from experiments.cli import main
 
     monkeypatch.setenv("ADVICE_CACHE_DIR", str(tmp_path / "c"))
     monkeypatch.setattr(step_cache, "_MODULES", {})
+    monkeypatch.setattr(generic_step, "_COMPILED_KERNELS", {})  # compiled into this folder
     env = GridWorldEnv(size=4, max_steps=50)
     _agent().specialised_step(env)
     _agent()._generic(env.kernel())  # the generic step's module and its kernels, compiled
@@ -332,3 +334,24 @@ def test_a_cache_folder_others_can_write_is_refused_unless_declared_shared(
     assert not list(folder.glob("advice_step_*.py"))
     monkeypatch.setenv("ADVICE_CACHE_SHARED", "1")
     step_cache.check_trusted(folder)  # declared shared: trusted
+
+
+def test_a_fingerprint_follows_a_closures_kernels_and_constants():
+    """Kernels made by one factory share their source: what they close over tells them apart
+    (the sum signal's pairs of a grid's and of a cart-pole's signals)."""
+    def factory(inner, n):
+        @njit
+        def k(x):
+            return inner(x) + n
+        return k
+
+    @njit
+    def one(x):
+        return x
+
+    @njit
+    def two(x):
+        return 2.0 * x
+
+    prints = {kernel_fingerprint(factory(a, n)) for a in (one, two) for n in (1, 2)}
+    assert len(prints) == 4
