@@ -56,7 +56,7 @@ from advice.protocol import AdvisorView, Context, Transition
 
 __all__ = [
     "MAX_ADVISORS", "ROLES", "ADVISOR_ROLES", "CALLS", "GenericTable", "GenericStep",
-    "kernel_address", "generic_module", "role_signature", "supports",
+    "kernel_address", "generic_module", "supports",
 ]
 
 FORMAT = "advice-generic-v3"  # bump when the generated sources' shape changes
@@ -97,7 +97,6 @@ class GenericTable(NamedTuple):
 _F1 = types.float64[::1]
 _I1 = types.int64[::1]
 _U1 = types.uint64[::1]
-_F2 = types.float64[:, ::1]
 
 
 def _protocol_types():
@@ -204,11 +203,6 @@ def _function_at(role: str):
 #: ``call_<role>(address, *args)`` for the loop, ``<role>_at(address)`` for function values.
 CALLS = {f"call_{role}": _caller(role) for role in ROLES}
 CALLS.update({f"{role}_at": _function_at(role) for role in ROLES})
-
-
-def role_signature(role: str):
-    """The numba signature of a kernel in ``role`` (one of :data:`ROLES`)."""
-    return ROLES[role]
 
 
 # -- one kernel, compiled on its own ------------------------------------------------------------

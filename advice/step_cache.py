@@ -1,15 +1,17 @@
 """The learning step specialised for a set of plugins, generated once and cached on disk.
 
-The generic step (:mod:`advice.kernels`) takes the plugins' kernels as arguments. numba cannot
+The one step (:mod:`advice.kernels`) takes the plugins' kernels as arguments. numba cannot
 cache a function whose arguments are other compiled functions (their type names their address),
 so for each set of plugins this module writes a small Python module whose entry points
-(``run_episodes``, ``act_batch``, ``learn_batch``) call the generic step with the kernels as
-*globals*, compiles them with ``cache=True``, and names the file after a hash of:
+(``run_episodes``, ``act_batch``, ``learn_batch``) call that step with the kernels as
+*globals*, compiles them with ``cache=True``, and names the file after a hash of (the other
+tier, :mod:`advice.generic_step`, passes the kernels' addresses at run time instead):
 
 * the source of every kernel it reaches (the advisors' method, signal and potential kernels,
   the combination rule's kernels, the features' and the environment's kernels), followed
-  through the compiled functions, modules' attributes and constants those kernels use, with
-  their compile options;
+  through the compiled functions, modules' attributes, closure variables and constants those
+  kernels use, with their compile options;
+* the advisors' labels;
 * the source of the library itself (every module of :mod:`advice`);
 * the versions of Python, NumPy, numba and llvmlite.
 
