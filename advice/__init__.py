@@ -1,7 +1,8 @@
 """Arbitrary reward functions as potential-based advice (Harutyunyan et al., AAAI 2015).
 
 The public API: advisors made of a signal (or state potential) and a shaping method, their
-weight schedules, the batch-first Sarsa agent that learns with them, the rules that combine
+weight schedules, the batch-first agent that learns with them (Sarsa(λ) or another learner
+plugin, :mod:`advice.learners`), the rules that combine
 several advisors, the ensemble agent (one learner per advisor, acting by a voting or
 confidence rule), the registries plugins are added to, and the wrappers that give the
 advisors' shaping to a learner the library does not own (:mod:`advice.wrappers`). The paper's
@@ -20,10 +21,11 @@ from advice.ensemble import EnsembleAgent, EnsembleLog
 from advice.ensemble_rules import EnsembleRule, ensemble_rules
 from advice.errors import PluginError
 from advice.features import FeatureKernel, one_hot
+from advice.learners import Learner, learners
 from advice.methods import ShapingMethod, methods
 from advice.persistence import KernelChangedWarning
 from advice.potentials import StatePotential, potentials
-from advice.protocol import AdvisorView, Context, Transition
+from advice.protocol import AdvisorView, Context, LearnerView, Transition
 from advice.registry import PluginSpec, PluginWarning, Registry, RegistryError
 from advice.schedules import StepSize
 from advice.signals import AdviceSignal, signals
@@ -43,6 +45,8 @@ __all__ = [
     "EpisodeLog",
     "FeatureKernel",
     "KernelChangedWarning",
+    "Learner",
+    "LearnerView",
     "ParallelAdviceWrapper",
     "PluginError",
     "PluginSpec",
@@ -57,6 +61,7 @@ __all__ = [
     "Weight",
     "combinations",
     "ensemble_rules",
+    "learners",
     "methods",
     "one_hot",
     "potentials",

@@ -1,4 +1,9 @@
-"""The learning agent: a batch of independent ε-greedy Sarsa learners with advisors."""
+"""The learning agent: a batch of independent ε-greedy learners with advisors.
+
+A :class:`SarsaAgent` is the one step's (:mod:`advice.step`) single member: one Q, learnt
+with its learner (Sarsa(λ) by default), on the combined shaping of all its advisors. An
+:class:`advice.EnsembleAgent` is the same agent with one member per advisor (:class:`Layout`).
+"""
 
 from __future__ import annotations
 
@@ -18,12 +23,14 @@ from advice.batch_inputs import action_batch, flag_batch, reward_batch, state_ba
 from advice.combinations import CombinationRule, combinations
 from advice.errors import PluginError
 from advice.features import FeatureKernel
+from advice.learners import Learner, learners
 from advice.plugin_checks import check_kernel, check_method, check_output, plugin_params
 from advice.progress import progress_bar
-from advice.protocol import AdvisorTable, Constants, Traces
+from advice.protocol import AdvisorTable, Constants, MemberTable, Traces
 from advice.rng import seed_streams
 from advice.schedules import StepSize
-from advice.step_cache import Slot, specialised_step
+from advice.step import Tables, own_greedy
+from advice.step_cache import LearnerSlot, Slot, specialised_step
 from advice.validation import (
     check_choice,
     check_int,
@@ -32,7 +39,51 @@ from advice.validation import (
 )
 from advice.weights import Weight, as_weight, weight_at
 
-__all__ = ["SarsaAgent", "EpisodeLog", "PluginError"]
+__all__ = ["SarsaAgent", "EpisodeLog", "PluginError", "Layout", "learner_of"]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How an agent's advisors are shared among its members (:class:`advice.protocol.
+    MemberTable`): member m learns with ``learners[m]`` on the shaping of its advisors
+    ``first[m]`` .. ``first[m + 1] - 1``, and ``select`` (an ensemble rule's kernel, with its
+    float64 ``select_params``) chooses the action from the members' values.
+
+    Attributes:
+        first: M + 1 advisor indices, from 0 to the number of advisors.
+        learners: One :class:`advice.learners.Learner` per member.
+        select: The rule's kernel ``select(qs, q, idx, params, rng, scratch, share)``.
+        select_params: Its parameters.
+        member_counts: Count each member's opinions, followed choices and votes.
+    """
+
+    first: tuple
+    learners: tuple
+    select: object = own_greedy
+    select_params: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    member_counts: bool = False
+
+    @classmethod
+    def single(cls, n_advisors: int, learner: Learner) -> Layout:
+        """One member over all ``n_advisors`` advisors, acting greedily on its own values."""
+        return cls(first=(0, n_advisors), learners=(learner,))
+
+
+def learner_of(learner) -> Learner:
+    """The :class:`advice.learners.Learner` named by ``learner`` (an id or a Learner).
+
+    Raises:
+        TypeError: ``learner`` is neither.
+        advice.registry.RegistryError: an unknown id (the known ones listed).
+    """
+    if isinstance(learner, str):
+        return learners.make(learner)
+    if isinstance(learner, Learner):
+        return learner
+    raise TypeError(
+        f"learner must be a learner id ({', '.join(learners.ids())}) or a Learner; got "
+        f"{learner!r}"
+    )
 
 
 @dataclass
@@ -172,6 +223,8 @@ class SarsaAgent:
         combination_params: dict | None = None,
         diagnostics: bool = False,
         jit: str | None = None,
+        learner: str | Learner = "sarsa",
+        _layout: Layout | None = None,
     ):
         self.jit = tiers.jit_choice(jit)
         self.n_actions = check_int("n_actions", n_actions, low=1)
@@ -231,8 +284,16 @@ class SarsaAgent:
             adv.method.check(adv, self.gamma)
             check_kernel(adv.name, "signal", adv.signal.name, adv.signal.kernel)
             check_kernel(adv.name, "potential", adv.potential.name, adv.potential.kernel)
+        layout = _layout or Layout.single(len(active), learner_of(learner))
+        self.learner = layout.learners[0]
+        self._learners = list(layout.learners)
+        n_members = len(self._learners)
         shape = (self.runs, len(active), features.n_features, self.n_actions)
-        self.q = np.full((self.runs, features.n_features, self.n_actions), float(q_init))
+        # every member's Q (R, M, F, A); a plain agent's q is its one member's (R, F, A)
+        self._weights = np.full((self.runs, n_members, features.n_features, self.n_actions),
+                                float(q_init))
+        self._aux = np.zeros_like(self._weights)  # the learners' secondary weights
+        self.q = self._weights if _layout is not None else self._weights[:, 0]
         self.phi = np.zeros(shape)
         for k, adv in enumerate(active):
             self.phi[:, k] = adv.phi_init
@@ -262,18 +323,25 @@ class SarsaAgent:
                  a.potential.kernel, _slot_label(a))
             for a in active
         ]
+        self._members = MemberTable(
+            first=np.asarray(layout.first, dtype=np.int64),
+            lam=np.full(n_members, self.lam),
+            params=tuple(lr.params() for lr in self._learners),
+            select_params=np.asarray(layout.select_params, dtype=np.float64),
+        )
+        self._select = layout.select
         self._lc = Constants(
             gamma=self.gamma, epsilon=self.epsilon, divide=self.divide, lam=self.lam,
             replacing=self.traces == "replacing", trace_threshold=self.trace_threshold,
             epsilon_final=self.epsilon_final, epsilon_episodes=float(self.epsilon_episodes),
-            diagnostics=self.diagnostics,
+            diagnostics=self.diagnostics, member_counts=layout.member_counts,
         )
         n_adv, n_flat = len(active), features.n_features * self.n_actions
         memory = max([1] + [a.method.memory for a in active])
         self._traces = Traces(
-            q_trace=np.zeros_like(self.q),
-            q_list=np.zeros((self.runs, n_flat), dtype=np.int64),
-            q_count=np.zeros((self.runs, 1), dtype=np.int64),
+            q_trace=np.zeros_like(self._weights),
+            q_list=np.zeros((self.runs, n_members, n_flat), dtype=np.int64),
+            q_count=np.zeros((self.runs, n_members), dtype=np.int64),
             phi_trace=np.zeros_like(self.phi),
             phi_list=np.zeros((self.runs, n_adv, n_flat), dtype=np.int64),
             phi_count=np.zeros((self.runs, n_adv), dtype=np.int64),
@@ -281,6 +349,8 @@ class SarsaAgent:
             episode=np.zeros((self.runs, 1), dtype=np.int64),  # episodes each run finished
             weight=np.ones((self.runs, n_adv)),  # w_i(e) this episode, set at its start
             follow=np.zeros((self.runs, n_adv, 2)),  # the diagnostics' counts this episode
+            member_follow=np.zeros((self.runs, n_members, 3)),  # opinions, followed, votes
+            decisions=np.zeros((self.runs, 1)),  # the rule's greedy decisions this episode
         )
         for k, adv in enumerate(active):
             self._write_weight(k, adv.weight)
@@ -476,8 +546,8 @@ class SarsaAgent:
         )
 
     def specialised_step(self, env=None):
-        """The generated module of the compiled step for these plugins (:mod:`advice.step_cache`;
-        an :class:`advice.EnsembleAgent`'s: :mod:`advice.ensemble_step`).
+        """The generated module of the specialised step for these plugins
+        (:mod:`advice.step_cache`).
 
         Args:
             env: An environment (or its ``EnvKernel``) for ``run_episodes``; None for the
@@ -522,7 +592,8 @@ class SarsaAgent:
             step = self._generic_steps[key] = generic_step.GenericStep(
                 self._slots, self.features.index, self.features.covers,
                 None if ek is None else ek.step, None if ek is None else ek.reset,
-                self._rule, self._adv, self.diagnostics,
+                self._rule, self._adv, self.diagnostics, self._learner_slots, self._select,
+                self._members,
             )
         return step
 
@@ -534,18 +605,20 @@ class SarsaAgent:
         one.
         """
         unit = self._unit_weights
-        if ek is None:
-            step = self._python_steps.get(unit)
-            if step is None:
-                step = self._python_steps[unit] = specialised_step(
-                    self._slots, self.features.index, self.features.covers, rule=self._rule,
-                    diagnostics=self.diagnostics, unit_weights=unit,
-                )
-            return step
-        return specialised_step(
-            self._slots, self.features.index, self.features.covers, ek.step, ek.reset,
-            self._rule, self.diagnostics, unit,
+        if ek is None and unit in self._python_steps:
+            return self._python_steps[unit]
+        step = specialised_step(
+            self._slots, self.features.index, self.features.covers,
+            None if ek is None else ek.step, None if ek is None else ek.reset,
+            self._rule, self.diagnostics, unit, self._learner_slots, self._select,
         )
+        if ek is None:
+            self._python_steps[unit] = step
+        return step
+
+    @property
+    def _learner_slots(self) -> list[LearnerSlot]:
+        return [LearnerSlot(lr.target, lr.update) for lr in self._learners]
 
     # -- the compiled loop --------------------------------------------------------------------
     def run(self, env, n_episodes: int, progress: bool | None = None) -> EpisodeLog:
@@ -629,19 +702,23 @@ class SarsaAgent:
         """Whether ``auto`` may still compile the specialised step for ``ek`` (once per env)."""
         return self.jit == "auto" and (ek.step, ek.reset) not in self._promoted
 
-    def _episode_outputs(self, n_episodes: int) -> tuple:
-        """The compiled loop's output arrays for ``n_episodes`` (``kernels.run_episodes``)."""
-        n_adv = len(self._active_advisors)
-        return (
-            np.zeros((self.runs, n_episodes), dtype=np.int64),  # steps
-            np.zeros((self.runs, n_episodes)),  # returns
-            np.zeros((self.runs, n_episodes, n_adv)),  # shaping
-            np.zeros((self.runs, n_episodes if self.diagnostics else 1, n_adv, 2)),  # follow
+    def _episode_outputs(self, n_episodes: int) -> kernels.Outputs:
+        """The compiled loop's output arrays for ``n_episodes`` (:class:`advice.kernels.
+        Outputs`)."""
+        n_adv, n_members = len(self._active_advisors), self._weights.shape[1]
+        counted = n_episodes if self._lc.member_counts else 1
+        return kernels.Outputs(
+            steps=np.zeros((self.runs, n_episodes), dtype=np.int64),
+            returns=np.zeros((self.runs, n_episodes)),
+            shaping=np.zeros((self.runs, n_episodes, n_adv)),
+            follow=np.zeros((self.runs, n_episodes if self.diagnostics else 1, n_adv, 2)),
+            member_follow=np.zeros((self.runs, counted, n_members, 3)),
+            decisions=np.zeros((self.runs, counted)),
         )
 
-    def _episode_log(self, outputs: tuple) -> EpisodeLog:
+    def _episode_log(self, outputs: kernels.Outputs) -> EpisodeLog:
         """The log of the episodes whose outputs (:meth:`_episode_outputs`) are filled."""
-        steps, returns, shaping, follow = outputs
+        steps, returns, shaping, follow = outputs[:4]
         if not self.diagnostics:
             return EpisodeLog(steps, returns, shaping, self.advisor_names)
         return EpisodeLog(steps, returns, shaping, self.advisor_names, follow[..., 0],
@@ -665,17 +742,27 @@ class SarsaAgent:
             return
         entry(*args)
 
+    @property
+    def _tables(self) -> Tables:
+        return Tables(self._adv, self._members, self._lc)
+
+    def _learning(self, status, lo=0, hi=None) -> kernels.Learning:
+        """The runs ``lo:hi``'s :class:`advice.kernels.Learning` (views of the agent's arrays)."""
+        part = slice(lo, hi)
+        return kernels.Learning(
+            self._weights[part], self._aux[part], self.phi[part], self.phi0[part],
+            self.alpha[part], self.alpha_t[part], self.rng[part],
+            Traces(*(t[part] for t in self._traces)), status[part],
+        )
+
     def _block_args(self, ek, every, form, ep, n, outputs, status, lo, hi) -> tuple:
         """The arguments of ``run_episodes`` (after its kernels) for the runs ``lo:hi``."""
-        traces = type(self._traces)  # Traces, or an ensemble's EnsembleTraces
-        return (
-            ek.params, ek.state_dim, ek.max_steps, self.features.params,
-            self.features.n_active, self.q[lo:hi], self.phi[lo:hi], self.phi0[lo:hi],
-            self._adv, self._lc, self.alpha[lo:hi], self.alpha_t[lo:hi],
-            (self.step_size.tau, every, form), self.rng[lo:hi],
-            traces(*(t[lo:hi] for t in self._traces)), ep, n,
-            tuple(o[lo:hi] for o in outputs), status[lo:hi],
-        )
+        task = kernels.Task(ek.params, self.features.params, int(ek.state_dim),
+                            int(ek.max_steps), int(self.features.n_active))
+        schedule = kernels.Decay(float(self.step_size.tau), int(every), int(form))
+        out = kernels.Outputs(*(o[lo:hi] for o in outputs))
+        return (self._tables, task, self._learning(status, lo, hi), schedule, int(ep), int(n),
+                out)
 
     def _ready(self, entry) -> bool:
         """Whether the entry point ``entry`` is compiled (a generic step's, or kept here)."""
@@ -722,9 +809,8 @@ class SarsaAgent:
         actions = np.zeros(self.runs, dtype=np.int64)
         status = np.zeros(self.runs, dtype=np.int64)
         self._compiled(
-            self._step().act_batch, states, self._mask(active), self._idx, self.q, self.phi,
-            self.phi0, self._adv, self._lc, self.rng, actions, self.features.params,
-            self._traces, status,
+            self._step().act_batch, self._tables, self.features.params,
+            self._learning(status), states, self._mask(active), self._idx, actions,
         )
         self._raise_status(status, states)
         return actions
@@ -732,26 +818,28 @@ class SarsaAgent:
     def learn(self, states, actions, rewards, next_states, terminated, active=None):
         """Learn from one transition of every run and return the next actions.
 
-        Same step as the compiled loop (:func:`advice.kernels.transition`). Runs whose
+        Same step as the compiled loop (:func:`advice.step.transition`). Runs whose
         ``active`` flag is False are left untouched (their returned action is 0).
 
         Returns:
             ``(next_actions, shaping)``: (runs,) int64 and (runs, advisors) shaping rewards
             (each advisor's w_i(e) F_i; the rule combines them into the one Q learns on).
         """
-        states, actions, rewards, next_states, terminated, active = self._transitions(
-            states, actions, rewards, next_states, terminated, active
-        )
-        next_actions = np.zeros(self.runs, dtype=np.int64)
+        batch = kernels.Batch(*self._transitions(
+            states, actions, rewards, next_states, terminated, active))
+        return self._learn(batch, np.full(self.runs, -1, dtype=np.int64))
+
+    def _learn(self, batch: kernels.Batch, next_actions: np.ndarray):
+        """``learn_batch`` on ``batch``; ``next_actions`` the executed next actions (or −1
+        where the agent chooses them). Returns ``(next_actions, shaping)``."""
         f_out = np.zeros((self.runs, len(self._active_advisors)))
         status = np.zeros(self.runs, dtype=np.int64)
         self._compiled(
-            self._step().learn_batch, states, actions, rewards, next_states, terminated,
-            active, self._idx, self._idx2, self.q, self.phi, self.phi0, self._adv, self._lc,
-            self.alpha, self.rng, self.features.params, next_actions, f_out, status,
-            self._traces,
+            self._step().learn_batch, self._tables, self.features.params,
+            self._learning(status), batch, self._idx, self._idx2, next_actions, f_out,
         )
-        self._raise_status(status, states, next_states)
+        self._raise_status(status, batch.states, batch.next_states)
+        next_actions[~batch.active] = 0
         return next_actions, f_out
 
     def end_episode(self, done) -> None:

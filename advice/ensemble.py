@@ -9,7 +9,9 @@ advisor i (dynamic advice: Φ_i learning as in the paper's Eqs. 10-13), optional
 unshaped member learning on r alone; every member learns in the same compiled loop from the
 same transitions; the action is the ensemble rule's (:mod:`advice.ensemble_rules`), with
 ε-greedy exploration on top. Members learn off-policy (Q-learning, Watkins Q(λ)) or on-policy
-(Sarsa(λ) on the executed next action): :mod:`advice.ensemble_kernels` gives the step.
+(Sarsa(λ) on the executed next action), or with any learner plugin (:mod:`advice.learners`).
+It is the agent of :class:`advice.SarsaAgent` with one member per advisor
+(:class:`advice.agent.Layout`): the same step (:mod:`advice.step`) in the same loop.
 """
 
 from __future__ import annotations
@@ -20,19 +22,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from advice.advisor import Advisor
-from advice.agent import EpisodeLog, SarsaAgent
+from advice.agent import EpisodeLog, Layout, SarsaAgent, learner_of
 from advice.batch_inputs import action_batch
-from advice.ensemble_kernels import BAD_RULE_ACTION, EnsembleConstants, EnsembleTraces
 from advice.ensemble_rules import EnsembleRule, ensemble_rules
-from advice.ensemble_step import specialised_ensemble_step
 from advice.errors import PluginError
 from advice.features import FeatureKernel
+from advice.kernels import Batch
+from advice.step import BAD_RULE_ACTION
 from advice.validation import check_choice
 
 __all__ = ["EnsembleAgent", "EnsembleLog", "LEARNING"]
 
 #: How the members learn: off-policy (Q-learning / Watkins Q(λ)) or on-policy (Sarsa(λ)).
 LEARNING = ("off-policy", "on-policy")
+#: The learner of each ``learning`` (:mod:`advice.learners`).
+LEARNERS = {"off-policy": "q-learning", "on-policy": "sarsa"}
 
 #: The name of the unshaped member.
 UNSHAPED = "unshaped"
@@ -89,7 +93,7 @@ class EnsembleAgent(SarsaAgent):
     with ``unshaped=True`` one more member, called ``"unshaped"``, learns on r alone. The
     members' decision values are q_i = Q_i + w_i(e) bias_i (each advisor's action bias); the
     ensemble ``rule`` chooses the action from them, with ε-greedy exploration on top. See
-    :mod:`advice.ensemble_kernels` for the order of one step.
+    :mod:`advice.step` for the order of one step.
 
     It shares :class:`SarsaAgent`'s parameters, its advisor weights (``set_weight``,
     ``switch_off``, live ``Advisor`` fields), its checks and its Python API; what differs
@@ -108,6 +112,8 @@ class EnsembleAgent(SarsaAgent):
         learning: ``"off-policy"`` (default): each member bootstraps on its own greedy action,
             Q-learning, with Watkins's trace cut when λ > 0; ``"on-policy"``: on the executed
             next action, Sarsa(λ) (one member with the ``follow`` rule is then a SarsaAgent).
+        learner: Instead of ``learning``, every member's learner: an id
+            (``advice.learners.learners.ids()``) or an :class:`advice.learners.Learner`.
         unshaped: Add a member learning on the environment's reward alone (last member).
         lam: λ of every member's Q traces.
         **kwargs: The other :class:`advice.SarsaAgent` parameters (``runs``, ``gamma``,
@@ -132,6 +138,7 @@ class EnsembleAgent(SarsaAgent):
         learning: str = "off-policy",
         unshaped: bool = False,
         lam: float = 0.0,
+        learner: str | None = None,
         **kwargs,
     ):
         for name in ("combination", "combination_params", "diagnostics"):
@@ -170,28 +177,13 @@ class EnsembleAgent(SarsaAgent):
             raise TypeError(f"features must be a FeatureKernel; got {features!r}")
         rule.check(features)
         rule_values = rule.params_for(len(members))  # a ValueError names the parameter
-        super().__init__(n_actions, features, members, lam=lam, **kwargs)
+        chosen = learner_of(LEARNERS[self.learning] if learner is None else learner)
+        layout = Layout(first=tuple(range(len(members) + 1)),
+                        learners=(chosen,) * len(members), select=rule.select,
+                        select_params=rule_values, member_counts=True)
+        super().__init__(n_actions, features, members, lam=lam, _layout=layout, **kwargs)
         self.rule = rule
         self._rule_params = dict(rule_params or {})  # for save
-        self._adv = self._adv._replace(rule_params=rule_values)
-        runs, n, n_flat = self.runs, len(members), features.n_features * self.n_actions
-        self.q = np.full((runs, n, features.n_features, self.n_actions), self.q.flat[0])
-        t = self._traces
-        self._traces = EnsembleTraces(
-            q_trace=np.zeros_like(self.q),
-            q_list=np.zeros((runs, n, n_flat), dtype=np.int64),
-            q_count=np.zeros((runs, n), dtype=np.int64),
-            phi_trace=t.phi_trace, phi_list=t.phi_list, phi_count=t.phi_count,
-            memory=t.memory, episode=t.episode, weight=t.weight,
-            follow=np.zeros((runs, n, 3)),  # opinions, followed, votes this episode
-            decisions=np.zeros((runs, 1)),  # the rule's greedy decisions this episode
-        )
-        self._lc = EnsembleConstants(
-            gamma=self.gamma, epsilon=self.epsilon, divide=self.divide, lam=self.lam,
-            replacing=self.traces == "replacing", trace_threshold=self.trace_threshold,
-            epsilon_final=self.epsilon_final, epsilon_episodes=float(self.epsilon_episodes),
-            off_policy=self.learning == "off-policy",
-        )
 
     @property
     def member_names(self) -> list[str]:
@@ -204,47 +196,16 @@ class EnsembleAgent(SarsaAgent):
         return self.q.shape[1]
 
     # -- the compiled step ----------------------------------------------------------------------
-    def _generic_supported(self) -> bool:
-        return False  # the ensemble's step has one tier: the specialised one
-
-    def _specialised(self, ek=None):
-        return self._step(ek)
-
-    def _step(self, ek=None, tier=None):
-        """The generated ensemble step for these plugins (and the environment ``ek``); the
-        ensemble has the specialised tier only (``tier`` is ignored)."""
-        if ek is None:
-            step = self._python_steps.get("ensemble")
-            if step is None:
-                step = self._python_steps["ensemble"] = specialised_ensemble_step(
-                    self._slots, self.rule.select, self.features.index, self.features.covers,
-                )
-            return step
-        return specialised_ensemble_step(
-            self._slots, self.rule.select, self.features.index, self.features.covers,
-            ek.step, ek.reset,
-        )
-
     def run(self, env, n_episodes: int, progress: bool | None = None) -> EnsembleLog:
         """Run ``n_episodes`` more episodes of every run in the compiled loop
         (:meth:`advice.SarsaAgent.run`); return their :class:`EnsembleLog`."""
         return super().run(env, n_episodes, progress)
 
-    def _episode_outputs(self, n_episodes: int) -> tuple:
-        """The compiled loop's outputs (``ensemble_kernels.run_episodes``)."""
-        n = self.n_members
-        return (
-            np.zeros((self.runs, n_episodes), dtype=np.int64),  # steps
-            np.zeros((self.runs, n_episodes)),  # returns
-            np.zeros((self.runs, n_episodes, n)),  # shaping
-            np.zeros((self.runs, n_episodes, n, 3)),  # follow
-            np.zeros((self.runs, n_episodes)),  # decisions
-        )
-
-    def _episode_log(self, outputs: tuple) -> EnsembleLog:
-        steps, returns, shaping, follow, decisions = outputs
-        return EnsembleLog(steps, returns, shaping, self.advisor_names, follow[..., 0],
-                           follow[..., 1], decisions=decisions, votes=follow[..., 2])
+    def _episode_log(self, outputs) -> EnsembleLog:
+        follow = outputs.member_follow
+        return EnsembleLog(outputs.steps, outputs.returns, outputs.shaping, self.advisor_names,
+                           follow[..., 0], follow[..., 1], decisions=outputs.decisions,
+                           votes=follow[..., 2])
 
     def _raise_status(self, status: np.ndarray, states=None, next_states=None) -> None:
         """Raise for a run the compiled step stopped: the rule's bad action first, then the
@@ -263,7 +224,7 @@ class EnsembleAgent(SarsaAgent):
               next_actions=None):
         """Learn from one transition of every run with every member; return the next actions.
 
-        Same step as the compiled loop (:func:`advice.ensemble_kernels.transition`).
+        Same step as the compiled loop (:func:`advice.step.transition`).
 
         Args:
             states, actions, rewards, next_states, terminated: The batch's transitions.
@@ -278,9 +239,8 @@ class EnsembleAgent(SarsaAgent):
             ``(next_actions, shaping)``: (runs,) int64 and (runs, members), each member's
             shaping w_i(e) F_i.
         """
-        states, actions, rewards, next_states, terminated, active = self._transitions(
-            states, actions, rewards, next_states, terminated, active
-        )
+        batch = Batch(*self._transitions(
+            states, actions, rewards, next_states, terminated, active))
         if next_actions is None:
             chosen = np.full(self.runs, -1, dtype=np.int64)
         else:
@@ -288,16 +248,7 @@ class EnsembleAgent(SarsaAgent):
                 chosen = action_batch(next_actions, self.runs, self.n_actions).copy()
             except ValueError as exc:
                 raise ValueError(f"next_{exc}") from None
-        f_out = np.zeros((self.runs, self.n_members))
-        status = np.zeros(self.runs, dtype=np.int64)
-        self._compiled(
-            self._step().learn_batch, states, actions, rewards, next_states, terminated,
-            active, self._idx, self._idx2, self.q, self.phi, self.phi0, self._adv, self._lc,
-            self.alpha, self.rng, self.features.params, chosen, f_out, status, self._traces,
-        )
-        self._raise_status(status, states, next_states)
-        chosen[~active] = 0
-        return chosen, f_out
+        return self._learn(batch, chosen)
 
     def q_values(self, states, member: int | str = 0) -> np.ndarray:
         """Q_i(s, ·) of one member in every run, ``(runs, d) -> (runs, A)``.
@@ -326,7 +277,7 @@ class EnsembleAgent(SarsaAgent):
     def describe(self) -> dict:
         """Plain data describing the ensemble (for manifests)."""
         return {
-            "rule": self.rule.id, "rule_params": self._adv.rule_params.tolist(),
+            "rule": self.rule.id, "rule_params": self._members.select_params.tolist(),
             "learning": self.learning, "unshaped": self.unshaped, "lam": self.lam,
             "members": [{**a.describe(), "name": n}
                         for n, a in zip(self._names, self._active_advisors, strict=True)],

@@ -6,7 +6,7 @@ r + F_i, and optionally an unshaped one learning on r). At every state where it 
 turns the members' action values into one action. Rules are plugins, like shaping methods and
 combination rules: one numba kernel in an :class:`EnsembleRule`, registered in
 :data:`ensemble_rules` (entry-point group ``potential_advice.ensemble_rules``) and compiled
-into the ensemble's step (:mod:`advice.ensemble_step` keys the step on the kernel's source).
+into the ensemble's step (:mod:`advice.step_cache` keys the step on the kernel's source).
 
 They have a registry of their own, beside :data:`advice.combinations.combinations`, because
 their kernel does another job: a combination rule folds several advisors' shaping into the one
@@ -87,11 +87,11 @@ import numpy as np
 from numba import njit
 
 from advice.errors import PluginError
-from advice.kernels import greedy_action
 from advice.methods import is_compiled
 from advice.plugin_checks import float_vector
 from advice.registry import Registry
 from advice.rng import integer
+from advice.step import greedy_action
 
 __all__ = [
     "EnsembleRule", "ensemble_rules", "greedy_action", "uniform_argmax", "majority_select",
@@ -165,7 +165,7 @@ class EnsembleRule:
 
 
 # -- helpers for rule kernels ------------------------------------------------------------------
-# ``greedy_action`` (imported above) is the agent's own tie-breaking argmax (advice.kernels).
+# ``greedy_action`` (imported above) is the agent's own tie-breaking argmax (advice.step).
 @njit(cache=True, inline="always")
 def uniform_argmax(row, rng):
     """argmax of ``row``, uniformly at random among the maxima; no draw when there is one."""

@@ -40,7 +40,6 @@ What is cached, and under which name (in :func:`advice.step_cache.cache_dir`):
 from __future__ import annotations
 
 import hashlib
-import inspect
 import threading
 import warnings
 from typing import Any, NamedTuple
@@ -52,17 +51,19 @@ from numba.core.errors import NumbaExperimentalFeatureWarning
 from numba.extending import intrinsic
 
 from advice import step_cache
-from advice.protocol import AdvisorView, Context, Transition
+from advice.protocol import AdvisorView, Context, LearnerView, Transition
 
 __all__ = [
-    "MAX_ADVISORS", "ROLES", "ADVISOR_ROLES", "CALLS", "GenericTable", "GenericStep",
+    "MAX_ADVISORS", "ROLES", "ADVISOR_ROLES", "MEMBER_ROLES", "CALLS", "GenericTable",
+    "GenericMembers", "GenericStep",
     "kernel_address", "generic_module", "supports",
 ]
 
-FORMAT = "advice-generic-v3"  # bump when the generated sources' shape changes
+FORMAT = "advice-generic-v4"  # bump when the generated sources' shape changes
 LOOP_PREFIX = "advice_generic_"
 FN_PREFIX = "advice_fn_"
 MAX_ADVISORS = 8  #: Advisors one generic step serves (its kernel tuples are padded to this).
+MAX_MEMBERS = MAX_ADVISORS  #: Members it serves (each member has at least one advisor).
 
 # numba warns that first-class functions are experimental on every use; they are what this
 # tier is built on, and its tests pin their results to the specialised step's.
@@ -71,6 +72,10 @@ warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
 
 #: Rows of :attr:`GenericTable.kernels`: the advisors' kernels by role.
 ADVISOR_ROLES = ("bias", "learn", "shaping", "signal", "potential")
+#: Rows of :attr:`GenericMembers.kernels`: the members' learners' kernels, and the rule's.
+MEMBER_ROLES = ("target", "update", "select")
+#: Roles of the kernels the loop is given in :attr:`GenericTable.given`, in order.
+GIVEN_ROLES = ("env_step", "env_reset", "feat_index", "feat_covers")
 
 
 class GenericTable(NamedTuple):
@@ -91,6 +96,20 @@ class GenericTable(NamedTuple):
     kernels: np.ndarray  #: int64 (5, MAX_ADVISORS): advisor i's kernel of each ADVISOR_ROLES.
     rule: np.ndarray  #: int64 (2,): the combination rule's shaping and bias kernels.
     rule_is_sum: bool  #: The rule is ``sum``, whose kernels the step has compiled in.
+    given: np.ndarray  #: int64 (4,): the kernels of :data:`GIVEN_ROLES`.
+
+
+class GenericMembers(NamedTuple):
+    """:class:`advice.protocol.MemberTable`'s fields and the members' kernels' addresses."""
+
+    first: np.ndarray
+    lam: np.ndarray
+    params: tuple
+    select_params: np.ndarray
+    kernels: np.ndarray  #: int64 (3, MAX_MEMBERS): member m's kernel of each MEMBER_ROLES
+    #: (the rule's select in column 0).
+    builtin_learner: bool  #: Every member is Sarsa(λ), compiled in.
+    builtin_select: bool  #: The rule is one member's own greedy choice, compiled in.
 
 
 # -- the roles' signatures ---------------------------------------------------------------------
@@ -105,10 +124,11 @@ def _protocol_types():
     ctx = typeof(Context(0.0, 0.0, True, 0.0, 0, np.zeros(4, dtype=np.uint64), 0.0))
     view = typeof(AdvisorView(0.0, 0.0, 0.0, 0.0, f1, f1, f1, f2, f2, f2, i1, i1, f1))
     step = typeof(Transition(f1, 0, f1, 0, True, i1, i1))
-    return ctx, view, step
+    learner = typeof(LearnerView(f2, f2, f2, i1, i1, 0.0, f1))
+    return ctx, view, step, learner
 
 
-_CTX, _VIEW, _STEP = _protocol_types()
+_CTX, _VIEW, _STEP, _LVIEW = _protocol_types()
 _SIGNAL = types.float64(_F1, types.int64, _F1, _F1)
 _POTENTIAL = types.float64(_F1, _F1)
 _SIGNAL_FN, _POTENTIAL_FN = types.FunctionType(_SIGNAL), types.FunctionType(_POTENTIAL)
@@ -126,6 +146,11 @@ ROLES = {
     "env_reset": types.none(_F1, _F1, _U1),
     "feat_index": types.none(_F1, _F1, _I1),
     "feat_covers": types.bool_(_I1, types.int64),
+    "target": types.int64(_F1, types.int64, types.bool_, _CTX, _LVIEW),
+    "update": types.Tuple((types.float64, types.bool_))(
+        _STEP, types.float64, types.float64, types.int64, types.float64, _CTX, _LVIEW),
+    "select": types.int64(types.float64[:, ::1], types.float64[:, :, ::1], _I1, _F1, _U1, _F1,
+                          _F1),
 }
 _FN = {role: types.FunctionType(sig) for role, sig in ROLES.items()}
 #: Where a role's arguments are other kernels (by address): the method kernels' signal and
@@ -268,29 +293,23 @@ def kernel_address(kernel: Any, role: str) -> int:
 
 
 # -- the generic loop ----------------------------------------------------------------------------
-_ENTRIES = {
-    # entry: (kernels it takes as arguments, in kernels.py's order; nogil)
-    "run_episodes": (("env_step", "env_reset", "feat_index", "feat_covers"), True),
-    "act_batch": (("feat_index", "feat_covers"), False),
-    "learn_batch": (("feat_index", "feat_covers"), False),
-}
 #: The suffix of an entry point compiled with the diagnostics' counts (each entry has one
 #: without them and one with them, compiled when first needed).
 DIAGNOSTICS = "_diagnostics"
-_STEP_KERNELS = ("bias_of", "learn_of", "shaping_of", "combine_shaping", "combine_bias",
-                 "follow_of")
 
 
-def _loop_source(key: str, cache: bool) -> str:
+def _loop_source(key: str, cache: bool) -> list[str]:
     from advice import kernels
 
     row = {role: k for k, role in enumerate(ADVISOR_ROLES)}
     lines = [
         *step_cache.header_source(f"the generic learning step ({FORMAT})", key, [],
                                   "from advice import kernels"),
-        "# The plugins' kernels are addresses in the advisors' table",
-        "# (advice.generic_step.GenericTable), called by call_<role>: one compiled step for",
-        "# every set of plugins.",
+        "from advice import step",
+        "from advice.step import Plugins",
+        "",
+        "# The plugins' kernels are addresses in the tables (advice.generic_step.GenericTable,",
+        "# GenericMembers), called by call_<role>: one compiled step for every set of plugins.",
         "",
         "",
         '@njit(inline="always")',
@@ -329,30 +348,53 @@ def _loop_source(key: str, cache: bool) -> str:
         "        return f_i, sum_shaping(total, i, f_i, table.rule_params)",
         "    return f_i, call_rule_shaping(table.rule[0], total, i, f_i, table.rule_params)",
         "",
+        "",
+        "# Sarsa(λ) and one member's own greedy choice compiled in, any other learner or rule",
+        "# called",
+        '@njit(inline="always")',
+        "def target_of(members, m, row, a2, terminal, ctx, view):",
+        "    if members.builtin_learner:",
+        "        return sarsa_target(row, a2, terminal, ctx, view)",
+        "    return call_target(members.kernels[0, m], row, a2, terminal, ctx, view)",
+        "",
+        "",
+        '@njit(inline="always")',
+        "def update_of(members, m, tr, reward, f, a2, alpha, ctx, view):",
+        "    if members.builtin_learner:",
+        "        return sarsa_update(tr, reward, f, a2, alpha, ctx, view)",
+        "    return call_update(members.kernels[1, m], tr, reward, f, a2, alpha, ctx, view)",
+        "",
+        "",
+        '@njit(inline="always")',
+        "def select_of(members, qs, q, idx, rng, scratch, share):",
+        "    if members.builtin_select:",
+        "        return own_greedy(qs, q, idx, members.select_params, rng, scratch, share)",
+        "    return call_select(members.kernels[2, 0], qs, q, idx, members.select_params, rng,",
+        "                       scratch, share)",
+        "",
     ]
-    for entry, (given, nogil) in _ENTRIES.items():
-        params = list(inspect.signature(getattr(kernels, entry).py_func).parameters)
-        kernel_params = [p for p in params if p in given or p in _STEP_KERNELS]
-        expected = list(given) + [p for p in params if p in _STEP_KERNELS]
-        if params[:len(kernel_params)] != kernel_params or sorted(kernel_params) != sorted(
-                expected):
-            raise RuntimeError(
-                f"advice.kernels.{entry}'s parameters {params[:len(expected)]} are not the "
-                f"kernels the generic step passes ({expected})"
-            )
-        rest = params[len(kernel_params):]
+    for suffix, follow in (("", "no_follow"), (DIAGNOSTICS, "count_follow")):
+        lines += [
+            "",
+            '@njit(inline="always")',
+            f"def follow_of{suffix}(adv, run, state, idx, ctx, action):",
+            f"    step.{follow}(bias_of, adv, run, state, idx, ctx, action)",
+            "",
+        ]
+    for entry, (params, nogil) in kernels.ENTRIES.items():
+        step_cache.check_entry(entry)
         options = f"cache={cache}, nogil=True" if nogil else f"cache={cache}"
-        for suffix, follow in (("", "kernels.no_follow"), (DIAGNOSTICS, "kernels.count_follow")):
-            call = [f"{p}_at({p})" if p in given else follow if p == "follow_of" else p
-                    for p in kernel_params]
+        for suffix in ("", DIAGNOSTICS):
             lines += [
                 "",
                 f"@njit({options})",
-                f"def {entry}{suffix}({', '.join(list(given) + rest)}):",
-                f"    kernels.{entry}(",
-                f"        {', '.join(call)},",
-                f"        {', '.join(rest)},",
-                "    )",
+                f"def {entry}{suffix}({', '.join(params)}):",
+                "    g = tab.adv.given",
+                "    plug = Plugins(env_step_at(g[0]), env_reset_at(g[1]), feat_index_at(g[2]),",
+                "                   feat_covers_at(g[3]), bias_of, learn_of, shaping_of,",
+                "                   combine_shaping, combine_bias, follow_of" + suffix + ",",
+                "                   target_of, update_of, select_of)",
+                f"    kernels.{entry}(plug, {', '.join(params)})",
                 "",
             ]
     return "\n".join(lines)
@@ -362,8 +404,11 @@ def generic_module():
     """The generated module of the generic step's entry points (loaded once per process)."""
     key = hashlib.sha256(f"{FORMAT}\n{step_cache.library_fingerprint()}".encode()).hexdigest()
     from advice.combinations import SUM
+    from advice.learners import SARSA
+    from advice.step import own_greedy
 
-    scope = dict(CALLS, sum_shaping=SUM.shaping, sum_bias=SUM.bias)
+    scope = dict(CALLS, sum_shaping=SUM.shaping, sum_bias=SUM.bias, sarsa_target=SARSA.target,
+                 sarsa_update=SARSA.update, own_greedy=own_greedy)
     return step_cache.load_module(
         LOOP_PREFIX + key[:32], lambda cache: _loop_source(key, cache), scope,
         "compiling the generic step in memory",
@@ -383,49 +428,65 @@ def _padded(values: tuple | list, n: int = MAX_ADVISORS) -> tuple:
 
 class GenericStep:
     """The generic step bound to one agent's plugins: ``run_episodes``, ``act_batch`` and
-    ``learn_batch`` with the arguments of the specialised step's entry points (those of
-    :mod:`advice.kernels`' functions after their kernels), the agent's advisors' table among
-    them.
+    ``learn_batch`` with the arguments of the specialised step's entry points
+    (:data:`advice.kernels.ENTRIES`); their tables (``tab``, the first argument) are replaced
+    by this step's, which hold the kernels' addresses.
 
     Args:
         slots: One :class:`advice.step_cache.Slot` per advisor (1 to :data:`MAX_ADVISORS`).
         feat_index, feat_covers: The feature map's kernels.
-        env_step, env_reset: The environment's kernels (None: no ``run_episodes``).
+        env_step, env_reset: The environment's kernels (None: the Python API's step).
         rule: The combination rule's ``(shaping, bias)`` kernels.
         table: The agent's :class:`advice.protocol.AdvisorTable` (its arrays are shared, so
             a change of c, β or a weight reaches the step).
         diagnostics: Count the advisors' preferences.
+        learners: One :class:`advice.step_cache.LearnerSlot` per member.
+        select: The ensemble rule's kernel.
+        members: The agent's :class:`advice.protocol.MemberTable`.
     """
 
     tier = "generic"
 
     def __init__(self, slots, feat_index, feat_covers, env_step, env_reset, rule, table,
-                 diagnostics: bool):
+                 diagnostics: bool, learners, select, members):
         if not supports(len(slots)):
             raise ValueError(
                 f"the generic step serves 1 to {MAX_ADVISORS} advisors; got {len(slots)} "
                 "(use the specialised step: jit='specialised')"
             )
+        from advice import kernels as loop
+        from advice.combinations import SUM
+        from advice.learners import SARSA
+        from advice.step import own_greedy
+
         kernels = np.array([_padded([kernel_address(getattr(s, role), role) for s in slots])
                             for role in ADVISOR_ROLES], dtype=np.int64)
         rule_kernels = np.array([kernel_address(rule[0], "rule_shaping"),
                                  kernel_address(rule[1], "rule_bias")], dtype=np.int64)
+        given = [env_step or loop.no_env_step, env_reset or loop.no_env_reset, feat_index,
+                 feat_covers]
         fields = table._asdict()
         for name in ("params", "signal_params", "potential_params"):
             fields[name] = _padded(fields[name])
-        from advice.combinations import SUM
-
         is_sum = rule[0] is SUM.shaping and rule[1] is SUM.bias
-        self.table = GenericTable(**fields, kernels=kernels, rule=rule_kernels,
-                                  rule_is_sum=is_sum)
+        self.table = GenericTable(
+            **fields, kernels=kernels, rule=rule_kernels, rule_is_sum=is_sum,
+            given=np.array([kernel_address(k, role) for k, role in zip(
+                given, GIVEN_ROLES, strict=True)], dtype=np.int64),
+        )
+        sarsa = all(lr.target is SARSA.target and lr.update is SARSA.update for lr in learners)
+        own = select is own_greedy
+        member_kernels = np.zeros((len(MEMBER_ROLES), MAX_MEMBERS), dtype=np.int64)
+        if not sarsa:
+            member_kernels[0] = _padded([kernel_address(lr.target, "target") for lr in learners])
+            member_kernels[1] = _padded([kernel_address(lr.update, "update") for lr in learners])
+        if not own:
+            member_kernels[2, 0] = kernel_address(select, "select")
+        fields = members._asdict()
+        fields["params"] = _padded(fields["params"], MAX_MEMBERS)
+        self.members = GenericMembers(**fields, kernels=member_kernels, builtin_learner=sarsa,
+                                      builtin_select=own)
         self._suffix = DIAGNOSTICS if diagnostics else ""
-        self._given = {
-            "feat_index": kernel_address(feat_index, "feat_index"),
-            "feat_covers": kernel_address(feat_covers, "feat_covers"),
-        }
-        if env_step is not None:
-            self._given["env_step"] = kernel_address(env_step, "env_step")
-            self._given["env_reset"] = kernel_address(env_reset, "env_reset")
         self._module = generic_module()
         self._entries: dict[str, Any] = {}
 
@@ -434,28 +495,16 @@ class GenericStep:
         return entry in self._entries
 
     def _call(self, entry: str, args: tuple) -> None:
-        known = self._entries.get(entry)
-        if known is None:
-            known = self._entries[entry] = self._compile(entry, args)
-        point, kernels, at = known
-        point(*kernels, *args[:at], self.table, *args[at + 1:])
-
-    def _compile(self, entry: str, args: tuple):
-        """``entry``'s compiled entry point for ``args`` (loaded from the cache if it is
-        there), its kernels' addresses and the position of the advisors' table in ``args``."""
-        from advice import kernels
-
-        given, _ = _ENTRIES[entry]
-        params = [p for p in inspect.signature(getattr(kernels, entry).py_func).parameters
-                  if p not in given and p not in _STEP_KERNELS]
-        at = params.index("adv")
-        addresses = tuple(self._given[g] for g in given)
-        full = addresses + args[:at] + (self.table,) + args[at + 1:]
-        dispatcher = getattr(self._module, entry + self._suffix)
-        signature = tuple(typeof(a) for a in full)
-        with _LOCK:
-            dispatcher.compile(signature)
-        return dispatcher.overloads[signature].entry_point, addresses, at
+        tab = args[0]._replace(adv=self.table, members=self.members)
+        full = (tab, *args[1:])
+        point = self._entries.get(entry)
+        if point is None:
+            dispatcher = getattr(self._module, entry + self._suffix)
+            signature = tuple(typeof(a) for a in full)
+            with _LOCK:
+                dispatcher.compile(signature)
+            point = self._entries[entry] = dispatcher.overloads[signature].entry_point
+        point(*full)
 
     def run_episodes(self, *args) -> None:
         """:func:`advice.kernels.run_episodes` through the generic step."""

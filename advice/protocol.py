@@ -13,7 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Constants", "AdvisorTable", "Traces", "Transition", "Context", "AdvisorView"]
+__all__ = [
+    "Constants", "AdvisorTable", "MemberTable", "Traces", "Transition", "Context", "AdvisorView",
+    "LearnerView",
+]
 
 
 class Constants(NamedTuple):
@@ -28,6 +31,7 @@ class Constants(NamedTuple):
     epsilon_final: float  #: ε after ``epsilon_episodes`` episodes.
     epsilon_episodes: float  #: Episodes over which ε falls linearly (0: constant ε_0).
     diagnostics: bool  #: Count how often each advisor's preferred action is taken.
+    member_counts: bool  #: Count each member's opinions, followed choices and votes.
 
 
 class AdvisorTable(NamedTuple):
@@ -46,12 +50,22 @@ class AdvisorTable(NamedTuple):
     rule_params: np.ndarray  #: The combination rule's float64 params (p,).
 
 
+class MemberTable(NamedTuple):
+    """The members' constants: member m learns Q_m with its learner on the combined shaping of
+    its advisors ``first[m]`` to ``first[m + 1] - 1`` (a plain agent is one member)."""
+
+    first: np.ndarray  #: int64 (M + 1,): member m's advisors are first[m]..first[m + 1] - 1.
+    lam: np.ndarray  #: λ of each member's Q traces, float64 (M,).
+    params: tuple  #: Each member's learner's float64 parameter vector.
+    select_params: np.ndarray  #: The ensemble rule's float64 params (p,).
+
+
 class Traces(NamedTuple):
     """Per-run learning state besides the weights (leading axis = run)."""
 
-    q_trace: np.ndarray  #: Q's eligibility traces (R, F, A).
-    q_list: np.ndarray  #: Flat indices of Q's nonzero traces (R, F·A).
-    q_count: np.ndarray  #: Their number (R, 1).
+    q_trace: np.ndarray  #: Each member's Q traces (R, M, F, A).
+    q_list: np.ndarray  #: Flat indices of their nonzero entries (R, M, F·A).
+    q_count: np.ndarray  #: Their number (R, M).
     phi_trace: np.ndarray  #: Each advisor's Φ traces (R, n, F, A).
     phi_list: np.ndarray  #: Their nonzero indices (R, n, F·A).
     phi_count: np.ndarray  #: Their number (R, n).
@@ -60,6 +74,8 @@ class Traces(NamedTuple):
     weight: np.ndarray  #: Each advisor's weight w_i(e) in the current episode (R, n).
     follow: np.ndarray  #: Per advisor: steps it preferred some actions, and of those
     #: the steps its preferred action was taken, in the current episode (R, n, 2).
+    member_follow: np.ndarray  #: Per member: opinions, followed, votes this episode (R, M, 3).
+    decisions: np.ndarray  #: The rule's greedy decisions this episode (R, 1).
 
 
 class Transition(NamedTuple):
@@ -102,3 +118,15 @@ class AdvisorView(NamedTuple):
     trace_list: np.ndarray  #: Their nonzero flat indices.
     trace_count: np.ndarray  #: Their number, int64[1].
     memory: np.ndarray  #: The method's memory, float64[M], zeroed at every episode start.
+
+
+class LearnerView(NamedTuple):
+    """One member in one run, as its learner's kernels see it (:mod:`advice.learners`)."""
+
+    q: np.ndarray  #: Q_m's weights (F, A).
+    aux: np.ndarray  #: The learner's secondary weights (F, A) (GQ's w; unused by others).
+    trace: np.ndarray  #: Q_m's eligibility traces (F, A).
+    trace_list: np.ndarray  #: Their nonzero flat indices.
+    trace_count: np.ndarray  #: Their number, int64[1].
+    lam: float  #: λ of the traces.
+    params: np.ndarray  #: The learner's own float64 parameters.

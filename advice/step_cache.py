@@ -53,20 +53,30 @@ import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 from advice import kernels as step_kernels
+from advice import step
 
 __all__ = [
     "CacheWarning", "Slot", "cache_dir", "specialised_step", "kernel_fingerprint", "info",
     "clear", "combine_source", "entry_points_source", "library_fingerprint", "inlined",
     "write_module", "in_memory_module", "dispatch_source", "header_source", "load_step",
-    "load_module", "check_trusted", "guard_cache", "UntrustedCacheError",
+    "load_module", "check_trusted", "guard_cache", "UntrustedCacheError", "LearnerSlot",
+    "learner_dispatch_source", "check_entry", "default_learner",
 ]
 
-FORMAT = "advice-step-v4"  # bump when the generated source's shape changes
+FORMAT = "advice-step-v5"  # bump when the generated source's shape changes
 PREFIX = "advice_step_"
 
 
 class CacheWarning(UserWarning):
     """The step cache cannot be used (e.g. its directory is not writable): compiling in memory."""
+
+
+@dataclass(frozen=True)
+class LearnerSlot:
+    """One member's learner's kernels (:class:`advice.learners.Learner`)."""
+
+    target: Any
+    update: Any
 
 
 @dataclass(frozen=True)
@@ -282,66 +292,96 @@ def header_source(title: str, key: str, labels: list[str], kernels_import: str) 
     ]
 
 
-def _source_text(key: str, slots: list[Slot], has_env: bool, labels: list[str], cache: bool,
+def learner_dispatch_source(learners: list[LearnerSlot]) -> list[str]:
+    """Source lines of ``target_of`` and ``update_of``: the dispatch by member index ``m`` to
+    member m's learner's kernels (``target_<m>``, ``update_<m>``; when every member has the
+    same learner, one call of ``target_0`` / ``update_0`` without a branch); and
+    ``select_of``, the ensemble rule's ``select`` with the members' ``select_params``."""
+    shared = all(s == learners[0] for s in learners)
+    n = 1 if shared else len(learners)
+    lines = ['@njit(inline="always")',
+             "def target_of(members, m, row, a2, terminal, ctx, view):"]
+    for k in range(n - 1):
+        lines += [f"    if m == {k}:", f"        return target_{k}(row, a2, terminal, ctx, view)"]
+    lines += [f"    return target_{n - 1}(row, a2, terminal, ctx, view)", "", "",
+              '@njit(inline="always")',
+              "def update_of(members, m, step, reward, f, a2, alpha, ctx, view):"]
+    for k in range(n - 1):
+        lines += [f"    if m == {k}:",
+                  f"        return update_{k}(step, reward, f, a2, alpha, ctx, view)"]
+    lines.append(f"    return update_{n - 1}(step, reward, f, a2, alpha, ctx, view)")
+    lines += ["", "", '@njit(inline="always")',
+              "def follow_of(adv, run, state, idx, ctx, action):",
+              "    follow(bias_of, adv, run, state, idx, ctx, action)  # or nothing",
+              "", "", '@njit(inline="always")',
+              "def select_of(members, qs, q, idx, rng, scratch, share):",
+              "    return select(qs, q, idx, members.select_params, rng, scratch, share)"]
+    return lines
+
+
+def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], cache: bool,
                  unit_weights: bool = False):
     lines = [
         *header_source(f"the learning step for one set of plugins ({FORMAT})", key, labels,
                        "from advice import kernels"),
+        "from advice.step import Plugins",
+        "",
         "# Set as globals before the first call: signal_<i>, potential_<i>, bias_<i>, learn_<i>,",
-        "# shaping_<i> of advisor i; rule_shaping and rule_bias of the combination rule;",
-        "# follow_of (the diagnostics' counts, or nothing);",
-        "# feat_index and feat_covers; env_step and env_reset.",
+        "# shaping_<i> of advisor i; target_<m>, update_<m> of member m's learner;",
+        "# rule_shaping and rule_bias of the combination rule; select of the ensemble rule;",
+        "# follow (the diagnostics' counts, or nothing); feat_index and feat_covers;",
+        "# env_step and env_reset.",
         "",
         "",
-        *dispatch_source(len(slots), table=True),
+        *dispatch_source(n_advisors, table=True),
         *combine_source(unit_weights),
         "",
+        "",
+        *learner_dispatch_source(learners),
+        "",
     ]
-    entries = [("act_batch", ("feat_index", "feat_covers", "bias_of", "combine_bias",
-                              "follow_of"), False),
-               ("learn_batch", ("feat_index", "feat_covers", "bias_of", "learn_of",
-                                "shaping_of", "combine_shaping", "combine_bias", "follow_of"),
-                False)]
-    if has_env:
-        entries.insert(0, ("run_episodes", ("env_step", "env_reset", "feat_index",
-                                            "feat_covers", "bias_of", "learn_of", "shaping_of",
-                                            "combine_shaping", "combine_bias", "follow_of"),
-                           True))
-    lines += entry_points_source(step_kernels, entries, cache)
+    plugins = ("Plugins(env_step, env_reset, feat_index, feat_covers, bias_of, learn_of, "
+               "shaping_of, combine_shaping, combine_bias, follow_of, target_of, update_of, "
+               "select_of)")
+    lines += entry_points_source(plugins, cache)
     return "\n".join(lines)
 
 
-def entry_points_source(module: types.ModuleType, entries, cache: bool) -> list[str]:
-    """Source lines of a generated step's entry points: for each ``(entry, kernel_args,
-    nogil)`` a compiled function that calls ``kernels.<entry>`` of ``module`` (imported as
-    ``kernels`` in the generated module) with the kernels ``kernel_args`` (globals of the
-    generated module) and its own remaining arguments.
+def entry_points_source(plugins: str, cache: bool) -> list[str]:
+    """Source lines of a generated step's entry points: for each entry of
+    :data:`advice.kernels.ENTRIES` a compiled function that calls ``kernels.<entry>`` with
+    the :class:`advice.step.Plugins` built by the expression ``plugins`` and its own
+    arguments.
 
     Raises:
-        RuntimeError: an entry takes more than 30 arguments (CPython compiles a longer call
-            as ``f(*args)``, which numba cannot inline).
+        RuntimeError: an entry's parameters in :mod:`advice.kernels` are not ``plug`` and
+            those :data:`advice.kernels.ENTRIES` lists, in that order.
     """
     lines = []
-    for entry, kernel_args, nogil in entries:
-        params = list(inspect.signature(getattr(module, entry).py_func).parameters)
-        if len(params) > 30:
-            raise RuntimeError(
-                f"{module.__name__}.{entry} takes {len(params)} arguments; at most 30 can be "
-                "passed to an inlined function (group some into a tuple)"
-            )
-        args = ", ".join(params[len(kernel_args):])
+    for entry, (params, nogil) in step_kernels.ENTRIES.items():
+        check_entry(entry)
+        args = ", ".join(params)
         options = f"cache={cache}, nogil=True" if nogil else f"cache={cache}"
         lines += [
             "",
             f"@njit({options})",
             f"def {entry}({args}):",
-            f"    kernels.{entry}(",
-            f"        {', '.join(kernel_args)},",
-            f"        {args},",
-            "    )",
+            f"    kernels.{entry}({plugins}, {args})",
             "",
         ]
     return lines
+
+
+def check_entry(entry: str) -> None:
+    """Raise RuntimeError if ``advice.kernels.<entry>`` does not take ``plug`` and then the
+    parameters :data:`advice.kernels.ENTRIES` gives it (what the generators write)."""
+    params = list(inspect.signature(getattr(step_kernels, entry).py_func).parameters)
+    expected = ["plug", *step_kernels.ENTRIES[entry][0]]
+    if params != expected:
+        raise RuntimeError(
+            f"advice.kernels.{entry} takes {params}; the generated entry points pass {expected}"
+            " (advice.kernels.ENTRIES)"
+        )
 
 
 def inlined(kernel: Dispatcher) -> Dispatcher:
@@ -361,39 +401,56 @@ _WARNED: list[bool] = []
 def specialised_step(
     slots: list[Slot], feat_index: Any, feat_covers: Any, env_step: Any = None,
     env_reset: Any = None, rule: tuple[Any, Any] | None = None, diagnostics: bool = False,
-    unit_weights: bool = False,
+    unit_weights: bool = False, learners: list[LearnerSlot] | None = None,
+    select: Any = None,
 ) -> types.ModuleType:
-    """The generated module of the step for these kernels: ``act_batch``, ``learn_batch`` and,
-    with an environment, ``run_episodes`` (the arguments of :mod:`advice.kernels`' functions
-    after their kernels).
+    """The generated module of the step for these kernels: ``run_episodes``, ``act_batch``
+    and ``learn_batch`` (:data:`advice.kernels.ENTRIES`).
 
     Args:
         slots: One :class:`Slot` per advisor (at least one).
         feat_index, feat_covers: The feature map's kernels (``FeatureKernel.index``, ``.covers``).
         env_step, env_reset: The environment's kernels, or None for the Python API's step.
         rule: The combination rule's ``(shaping, bias)`` kernels (default: the ``sum`` rule's).
-        diagnostics: Compile in the per-advisor counts (``kernels.count_follow``) or not.
+        diagnostics: Compile in the per-advisor counts (``step.count_follow``) or not.
         unit_weights: Every advisor's weight is the constant 1 (:func:`combine_source`): the
             step leaves the weights out. Same results; the agent asks for the general step as
             soon as a weight is anything else.
+        learners: One :class:`LearnerSlot` per member (default: one Sarsa(λ) member).
+        select: The ensemble rule's kernel (default: one member's own greedy choice).
     """
     if not slots:
         raise ValueError("specialised_step needs at least one advisor slot")
     if rule is None:  # the sum rule's kernels (advice.combinations.SUM), found by name
         rule = (sys.modules["advice.combinations"].sum_shaping,
                 sys.modules["advice.combinations"].unit_bias)
-    follow = step_kernels.count_follow if diagnostics else step_kernels.no_follow
+    learners = learners or [default_learner()]
+    follow = step.count_follow if diagnostics else step.no_follow
     kernels = {"feat_index": feat_index, "feat_covers": feat_covers, "rule_shaping": rule[0],
-               "rule_bias": rule[1], "follow_of": follow}
-    if env_step is not None:
-        kernels.update(env_step=env_step, env_reset=env_reset)
-    has_env, unit = env_step is not None, bool(unit_weights)
+               "rule_bias": rule[1], "follow": follow,
+               "select": step.own_greedy if select is None else select,
+               "env_step": step_kernels.no_env_step if env_step is None else env_step,
+               "env_reset": step_kernels.no_env_reset if env_reset is None else env_reset}
+    shared = all(s == learners[0] for s in learners)
+    for m, learner in enumerate(learners[:1] if shared else learners):
+        kernels[f"target_{m}"] = learner.target
+        kernels[f"update_{m}"] = learner.update
+    unit = bool(unit_weights)
+    n_learners = 1 if shared else len(learners)
 
     def source(key, labels, cache):
-        return _source_text(key, slots, has_env, labels, cache, unit)
+        return _source_text(key, len(slots), learners, labels, cache, unit)
 
-    return load_step(kernels, slots, source, salt=f"unit_weights:{unit}\n",
-                     inline=("rule_shaping", "rule_bias"))
+    inline = ("rule_shaping", "rule_bias", "select",
+              *[f"{k}_{m}" for m in range(n_learners) for k in ("target", "update")])
+    return load_step(kernels, slots, source, salt=f"unit_weights:{unit}\n", inline=inline)
+
+
+def default_learner() -> LearnerSlot:
+    """Sarsa(λ)'s kernels (:data:`advice.learners.SARSA`), found by name."""
+    from advice.learners import SARSA
+
+    return LearnerSlot(SARSA.target, SARSA.update)
 
 
 def load_step(

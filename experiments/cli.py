@@ -260,9 +260,10 @@ def _aggregate_options(parser: argparse.ArgumentParser) -> None:
 def _list(args) -> int:
     import warnings
 
-    from advice import combinations, ensemble_rules, methods, potentials, signals
+    from advice import combinations, ensemble_rules, learners, methods, potentials, signals
 
-    for registry in (signals, potentials, methods, combinations, ensemble_rules):
+    registries = (signals, potentials, methods, combinations, ensemble_rules, learners)
+    for registry in registries:
         print(f"{registry.kind}s:")
         with warnings.catch_warnings(record=True) as found:
             warnings.simplefilter("always")
@@ -276,8 +277,7 @@ def _list(args) -> int:
     print("results:")
     for name in RESULTS:
         print(f"  {name}")
-    exits = [text for registry in (signals, potentials, methods, combinations, ensemble_rules)
-             for text in registry.exits().values()]
+    exits = [text for registry in registries for text in registry.exits().values()]
     if exits:  # the others are listed above; these would have ended the host
         for text in exits:
             print(f"advice: error: {_one_line(text)}", file=sys.stderr)

@@ -73,7 +73,7 @@ def test_combining_takes_registered_combination_and_ensemble_rules():
     assert type(agent) is SarsaAgent and agent.combination.id == "test-cli/strongest-v0"
     agent, _ = make_condition(config, "grid", "good+bad / linear")
     assert type(agent) is EnsembleAgent and agent.rule.id == "linear"
-    assert agent._adv.rule_params.tolist() == [0.25, 0.75]
+    assert agent._members.select_params.tolist() == [0.25, 0.75]
 
 
 def test_unknown_rules_list_every_registry(capsys):

@@ -253,7 +253,7 @@ def test_counts_of_one_decision_by_hand():
     # Borda points of right: 3 + 3 (above 3 actions) + 1 (down's: tied with 2 others) + 1.5
     # (the flat member gives (A - 1) / 2 to every action) = 8.5; down gets 1 + 1 + 3 + 1.5
     a = int(agent.act([(0, 0)])[0])
-    follow, decisions = agent._traces.follow[0], agent._traces.decisions
+    follow, decisions = agent._traces.member_follow[0], agent._traces.decisions
     assert a == RIGHT
     assert decisions[0, 0] == 1
     np.testing.assert_array_equal(follow[:, 0], [1, 1, 1, 0])  # the flat member has no opinion
