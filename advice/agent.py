@@ -351,6 +351,7 @@ class SarsaAgent:
             follow=np.zeros((self.runs, n_adv, 2)),  # the diagnostics' counts this episode
             member_follow=np.zeros((self.runs, n_members, 3)),  # opinions, followed, votes
             decisions=np.zeros((self.runs, 1)),  # the rule's greedy decisions this episode
+            rule_state=np.zeros((self.runs, max(1, self.combination.state_size))),
         )
         for k, adv in enumerate(active):
             self._write_weight(k, adv.weight)

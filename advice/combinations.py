@@ -3,16 +3,20 @@
 A rule is code, like a shaping method (:mod:`advice.methods`): two numba kernels in a
 :class:`CombinationRule`, registered in :data:`combinations` (entry-point group
 ``potential_advice.combinations``) and compiled into the step (:mod:`advice.step_cache` keys the
-step on their source). Per transition of one run, with f_i = w_i(e) F_i the shaping of advisor i
-already scaled by its weight schedule (:mod:`advice.weights`):
+step on their source). A rule sees every advisor at once: per transition of one run, with
+f_i = w_i(e) F_i the shaping of advisor i already scaled by its weight schedule
+(:mod:`advice.weights`):
 
-1. ``shaping(total, i, f_i, params) -> float``: folds advisor i's f_i into the combined
-   shaping, advisor by advisor from ``total = 0.0``; the last result is the shaping F the agent
-   adds to the reward (a fold keeps the step one pass over the advisors);
-2. ``bias(i, params) -> float``: the factor of advisor i's action bias (besides its weight
-   w_i(e)); 1.0 leaves the bias kernel's result as it is.
+1. ``bias(w, params, state, k) -> None``: from every advisor's weight ``w`` (n,), write the
+   factor k_i of each advisor's action bias into ``k`` (n,) (``sum``: k_i = w_i; a factor of
+   1.0 leaves the bias kernel's result as it is, 0.0 skips it);
+2. ``shaping(f, params, state) -> float``: from every advisor's f_i (``f``, (n,)), the shaping
+   F the agent adds to the reward (``sum``: Σ_i f_i, in advisor order).
 
-``params`` is the rule's float64 vector, ``CombinationRule.parameters(n_advisors)``.
+``params`` is the rule's float64 vector, ``CombinationRule.parameters(n_advisors)``;
+``state`` (float64[``state_size``], at least 1) is the rule's own per-run memory, zero when the
+agent is made and kept across episodes (a posterior over advisors, say); the rule may write it
+in either kernel.
 
 The built-in rules:
 
@@ -67,9 +71,10 @@ class CombinationRule:
 
     Attributes:
         id: Registry id.
-        shaping: Kernel ``shaping(total, i, f_i, params) -> float``, one step of the fold
-            that combines the advisors' shaping.
-        bias: Kernel ``bias(i, params) -> float``, the factor of advisor i's bias.
+        shaping: Kernel ``shaping(f, params, state) -> float``: the combined shaping F of
+            the advisors' weighted shaping ``f`` (n,).
+        bias: Kernel ``bias(w, params, state, k) -> None``: the factors ``k`` (n,) of the
+            advisors' biases, from their weights ``w`` (n,).
         label: Display label.
         description: One line for listings.
         parameters: ``parameters(n_advisors) -> float64[p]``, the rule's ``params`` for an agent
@@ -83,6 +88,7 @@ class CombinationRule:
     label: str = ""
     description: str = ""
     parameters: Callable[[int], np.ndarray] = _any_count
+    state_size: int = 0  #: Floats of per-run state the rule keeps (``state``).
 
     def __post_init__(self):
         if not isinstance(self.id, str) or not self.id:
@@ -96,6 +102,10 @@ class CombinationRule:
                 )
         if not callable(self.parameters):
             raise PluginError(f"combination rule {self.id!r}: parameters must be callable")
+        if not isinstance(self.state_size, int) or isinstance(self.state_size, bool) or (
+                self.state_size < 0):
+            raise PluginError(f"combination rule {self.id!r}: state_size must be an int ≥ 0; "
+                              f"got {self.state_size!r}")
         if not self.label:
             object.__setattr__(self, "label", self.id)
 
@@ -111,27 +121,35 @@ class CombinationRule:
 
 
 @njit(cache=True, inline="always")
-def sum_shaping(total, i, f_i, params):
+def sum_shaping(f, params, state):
     """F = Σ_i f_i, in advisor order (the agent's shaping before rules existed)."""
-    return total + f_i
+    total = 0.0
+    for i in range(f.shape[0]):
+        total += f[i]
+    return total
 
 
 @njit(cache=True, inline="always")
-def unit_bias(i, params):
-    """Every advisor's bias as it is (factor 1)."""
-    return 1.0
+def unit_bias(w, params, state, k):
+    """k_i = w_i(e): every advisor's bias times its weight alone."""
+    for i in range(w.shape[0]):
+        k[i] = w[i]
 
 
 @njit(cache=True, inline="always")
-def weighted_shaping(total, i, f_i, params):
+def weighted_shaping(f, params, state):
     """F = Σ_i θ_i f_i with θ = ``params`` (linear scalarization)."""
-    return total + params[i] * f_i
+    total = 0.0
+    for i in range(f.shape[0]):
+        total += params[i] * f[i]
+    return total
 
 
 @njit(cache=True, inline="always")
-def weighted_bias(i, params):
-    """θ_i, the fixed weight of advisor i."""
-    return params[i]
+def weighted_bias(w, params, state, k):
+    """k_i = w_i(e) θ_i, θ_i the fixed weight of advisor i."""
+    for i in range(w.shape[0]):
+        k[i] = w[i] * params[i]
 
 
 SUM = CombinationRule(

@@ -164,16 +164,16 @@ def _run_traces(t, r):
     return Traces(
         t.q_trace[r], t.q_list[r], t.q_count[r], t.phi_trace[r], t.phi_list[r],
         t.phi_count[r], t.memory[r], t.episode[r], t.weight[r], t.follow[r],
-        t.member_follow[r], t.decisions[r],
+        t.member_follow[r], t.decisions[r], t.rule_state[r],
     )
 
 
 @njit(inline="always")
 def _scratch(n_members, n_actions, n_adv, extra):
     """One run's float scratch: ``extra`` leading floats, then qb (A,), the rule's scratch
-    (2(A + M),), share (M,), f_out (n,); and qs (M, A). Returns the two arrays (which the
-    caller keeps alive) and borrowed views of the parts."""
-    floats = np.zeros(extra + 3 * n_actions + 3 * n_members + n_adv)
+    (2(A + M),), share (M,), f_out (n,), k (n,); and qs (M, A). Returns the two arrays (which
+    the caller keeps alive) and borrowed views of the parts."""
+    floats = np.zeros(extra + 3 * n_actions + 3 * n_members + 2 * n_adv)
     o = extra
     qb = borrowed(floats[o:o + n_actions])
     o += n_actions
@@ -182,15 +182,17 @@ def _scratch(n_members, n_actions, n_adv, extra):
     share = borrowed(floats[o:o + n_members])
     o += n_members
     f_out = borrowed(floats[o:o + n_adv])
+    o += n_adv
+    k = borrowed(floats[o:o + n_adv])
     values = np.zeros((n_members, n_actions))
-    return floats, values, qb, scratch, share, f_out, borrowed(values)
+    return floats, values, qb, scratch, share, f_out, k, borrowed(values)
 
 
 @njit(inline="always")
-def _view(state, r, idx, idx2, qs, qb, scratch, share, f_out):
+def _view(state, r, idx, idx2, qs, qb, scratch, share, f_out, k):
     """Run ``r``'s :class:`advice.step.RunView`."""
     return RunView(state.q[r], state.aux[r], state.phi[r], state.phi0[r], state.rng[r],
-                   _run_traces(state.traces, r), idx, idx2, qs, qb, scratch, share, f_out)
+                   _run_traces(state.traces, r), idx, idx2, qs, qb, scratch, share, f_out, k)
 
 
 @njit(inline="always")
@@ -210,7 +212,7 @@ def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, ou
     tab, task, state, out = borrowed((tab, task, state, out))
     alpha, alpha_t, status = state.alpha, state.alpha_t, state.status
     for r in range(state.q.shape[0]):
-        floats, values, qb, scratch, share, f_out, qs = _scratch(
+        floats, values, qb, scratch, share, f_out, k, qs = _scratch(
             n_members, n_actions, n_adv, 2 * d + n_adv)
         s = borrowed(floats[:d])
         s2 = borrowed(floats[d:2 * d])
@@ -218,7 +220,7 @@ def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, ou
         ints = np.zeros(2 * n_active, dtype=np.int64)  # scratch: active features of s, s'
         idx = borrowed(ints[:n_active])
         idx2 = borrowed(ints[n_active:])
-        run = borrowed(_view(state, r, idx, idx2, qs, qb, scratch, share, f_out))
+        run = borrowed(_view(state, r, idx, idx2, qs, qb, scratch, share, f_out, k))
         tr = run.tr
         for ep in range(first_episode, first_episode + n_episodes):
             if status[r] != 0:
@@ -287,7 +289,7 @@ def act_batch(plug, tab, feat_params, state, states, active, idx, actions):
     ``BAD_RULE_ACTION``.
     """
     n_members, n_actions, n_adv = state.q.shape[1], state.q.shape[3], state.phi.shape[1]
-    floats, values, qb, scratch, share, f_out, qs = _scratch(n_members, n_actions, n_adv, 0)
+    floats, values, qb, scratch, share, f_out, k, qs = _scratch(n_members, n_actions, n_adv, 0)
     tab, feat_params, state, states, active, idx, actions = borrowed(
         (tab, feat_params, state, states, active, idx, actions))
     status = state.status
@@ -295,7 +297,7 @@ def act_batch(plug, tab, feat_params, state, states, active, idx, actions):
     for r in range(states.shape[0]):
         if bad or not active[r]:
             continue
-        run = _view(state, r, idx[r], idx[r], qs, qb, scratch, share, f_out)
+        run = _view(state, r, idx[r], idx[r], qs, qb, scratch, share, f_out, k)
         actions[r] = first_action(plug, tab, run, states[r])
         if not 0 <= actions[r] < n_actions:
             status[r] = BAD_RULE_ACTION
@@ -313,7 +315,7 @@ def learn_batch(plug, tab, feat_params, state, batch, idx, idx2, next_actions, f
     ``NOT_COVERED`` and no run learns.
     """
     n_members, n_actions, n_adv = state.q.shape[1], state.q.shape[3], state.phi.shape[1]
-    floats, values, qb, scratch, share, f_run, qs = _scratch(n_members, n_actions, n_adv, 0)
+    floats, values, qb, scratch, share, f_run, k, qs = _scratch(n_members, n_actions, n_adv, 0)
     tab, feat_params, state, batch, idx, idx2, next_actions, f_out = borrowed(
         (tab, feat_params, state, batch, idx, idx2, next_actions, f_out))
     status, active, n_features = state.status, batch.active, state.q.shape[2]
@@ -323,7 +325,7 @@ def learn_batch(plug, tab, feat_params, state, batch, idx, idx2, next_actions, f
     for r in range(batch.states.shape[0]):
         if bad or not active[r]:
             continue
-        run = _view(state, r, idx[r], idx2[r], qs, qb, scratch, share, f_out[r])
+        run = _view(state, r, idx[r], idx2[r], qs, qb, scratch, share, f_out[r], k)
         next_actions[r], status[r] = transition(
             plug, tab, run, state.alpha[r], batch.states[r], batch.actions[r],
             batch.rewards[r], batch.next_states[r], batch.terminal[r], next_actions[r],

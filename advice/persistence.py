@@ -32,8 +32,9 @@ from advice.step_cache import kernel_fingerprint
 
 __all__ = ["FORMAT", "KernelChangedWarning", "save_agent", "load_agent"]
 
-#: The version of the file layout.
-FORMAT = 1
+#: The version of the file layout (2: every member's Q traces, the learners' aux weights and the
+#: rule's state).
+FORMAT = 2
 _META = "agent.json"
 
 
@@ -103,6 +104,7 @@ def save_agent(agent, path) -> None:
         "epsilon_episodes": agent.epsilon_episodes,
         "alpha": dataclasses.asdict(agent.step_size), "divide_by_active": agent.divide,
         "lam": agent.lam, "traces": agent.traces, "trace_threshold": agent.trace_threshold,
+        "learner": agent.learner.id,
     }
     if ensemble:
         init.update(rule=agent.rule.id, rule_params=agent._rule_params,
@@ -127,7 +129,7 @@ def save_agent(agent, path) -> None:
         _META: np.array(json.dumps(meta, indent=1)),
         "features_params": np.asarray(f.params),
         "q": agent.q, "phi": agent.phi, "phi0": agent.phi0, "alpha_now": agent.alpha,
-        "alpha_t": agent.alpha_t, "rng": agent.rng,
+        "alpha_t": agent.alpha_t, "rng": agent.rng, "aux": agent._aux,
     }
     for name in agent._traces._fields:
         arrays[f"traces/{name}"] = getattr(agent._traces, name)
@@ -171,8 +173,9 @@ def load_agent(cls, path, threads: int | None = None):
     advisors = [Advisor.from_dict(a) for a in meta["advisors"]]
     agent = cls(features=features, advisors=advisors, threads=threads, **init)
     for name, saved in arrays.items():
+        attribute = {"alpha_now": "alpha", "aux": "_aux"}.get(name, name)
         target = (getattr(agent._traces, name.partition("/")[2]) if name.startswith("traces/")
-                  else getattr(agent, "alpha" if name == "alpha_now" else name))
+                  else getattr(agent, attribute))
         if target.shape != saved.shape or target.dtype != saved.dtype:
             raise ValueError(
                 f"{path}: {name} is {saved.dtype}{saved.shape}, the rebuilt agent's "

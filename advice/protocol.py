@@ -76,6 +76,8 @@ class Traces(NamedTuple):
     #: the steps its preferred action was taken, in the current episode (R, n, 2).
     member_follow: np.ndarray  #: Per member: opinions, followed, votes this episode (R, M, 3).
     decisions: np.ndarray  #: The rule's greedy decisions this episode (R, 1).
+    rule_state: np.ndarray  #: The combination rule's own per-run memory (R, P), kept across
+    #: episodes.
 
 
 class Transition(NamedTuple):

@@ -78,8 +78,9 @@ class Plugins(NamedTuple):
     bias_of: object  #: ``bias_of(adv, i, state, idx, ctx, view, qs)``.
     learn_of: object  #: ``learn_of(adv, i, step, ctx, view) -> Φ_t(s, a)``.
     shaping_of: object  #: ``shaping_of(adv, i, step, phi_before, ctx, view) -> F_i``.
-    combine_shaping: object  #: ``combine_shaping(adv, total, i, w, f) -> (f_i, F)``.
-    combine_bias: object  #: ``combine_bias(adv, w, i) -> k_i``.
+    weigh: object  #: ``weigh(w, x) -> w x`` (or ``x`` when every weight is the constant 1).
+    combine_shaping: object  #: ``combine_shaping(adv, f, state) -> F`` from every f_i.
+    combine_bias: object  #: ``combine_bias(adv, w, k, state)``: every k_i into ``k``.
     follow_of: object  #: ``follow_of(adv, run, state, idx, ctx, action)``: the generated
     #: module's :func:`count_follow` with its ``bias_of`` (diagnostics), or nothing.
     target_of: object  #: ``target_of(members, m, row, a2, terminal, ctx, view) -> b``.
@@ -112,6 +113,7 @@ class RunView(NamedTuple):
     scratch: np.ndarray  #: The ensemble rule's scratch (2(A + M),).
     share: np.ndarray  #: Scratch (M,): the members' shares of a decision.
     f_out: np.ndarray  #: Output (n,): each advisor's shaping w_i(e) F_i.
+    k: np.ndarray  #: Scratch (n,): the factors k_i of the advisors' biases.
 
 
 @njit(cache=True, inline="always")
@@ -195,8 +197,10 @@ def _member_values(plug, tab, run, state, idx, ctx):
         row = run.qs[m]
         for b in range(n_actions):
             row[b] = value(run.q[m], idx, b)
-        for i in range(first[m], first[m + 1]):
-            k = plug.combine_bias(adv, tr.weight[i], i)  # w_i(e) θ_i
+        lo, hi = first[m], first[m + 1]
+        plug.combine_bias(adv, tr.weight[lo:hi], run.k[lo:hi], tr.rule_state)  # w_i(e) θ_i
+        for i in range(lo, hi):
+            k = run.k[i]
             if k == 1.0:
                 plug.bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), row)
             elif k != 0.0:
@@ -341,16 +345,16 @@ def transition(plug, tab, run, alpha, s, a, reward, s2, terminal, given):
         view = learner_view(members, m, run)
         b = np.int64(plug.target_of(members, m, run.qs[m], a2, terminal, ctx, view))
         step = Transition(s, a, s2, b, terminal, idx, idx2)
-        f_total = 0.0
-        for i in range(members.first[m], members.first[m + 1]):
+        lo, hi = members.first[m], members.first[m + 1]
+        for i in range(lo, hi):
             advisor = advisor_view(adv, i, run)
             phi_before = plug.learn_of(adv, i, step, ctx, advisor)  # Φ_t(s, a); Eqs. 10-12
             f = plug.shaping_of(adv, i, step, phi_before, ctx, advisor)  # e.g. Eq. 13
             if not (np.isfinite(f) and np.isfinite(phi_before)):
                 status = np.int64(NONFINITE_ADVICE + i)
-            # f_i = w_i(e) F_i, folded into the rule's F (e.g. F += f_i)
-            f_i, f_total = plug.combine_shaping(adv, f_total, i, tr.weight[i], f)
-            run.f_out[i] = f_i
+            run.f_out[i] = plug.weigh(tr.weight[i], f)  # f_i = w_i(e) F_i
+        # the rule's F from every f_i (sum: F = Σ_i f_i)
+        f_total = plug.combine_shaping(adv, run.f_out[lo:hi], tr.rule_state)
         # the learner on R + F (Sarsa: Eqs. 4-6)
         delta, cut = plug.update_of(members, m, step, reward, f_total, a2, alpha, ctx, view)
         if not np.isfinite(delta) and status == 0:

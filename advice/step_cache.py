@@ -60,7 +60,7 @@ __all__ = [
     "clear", "combine_source", "entry_points_source", "library_fingerprint", "inlined",
     "write_module", "in_memory_module", "dispatch_source", "header_source", "load_step",
     "load_module", "check_trusted", "guard_cache", "UntrustedCacheError", "LearnerSlot",
-    "learner_dispatch_source", "check_entry", "default_learner",
+    "learner_dispatch_source", "check_entry",
 ]
 
 FORMAT = "advice-step-v5"  # bump when the generated source's shape changes
@@ -218,15 +218,14 @@ def library_fingerprint() -> str:
 
 # -- the generated module ----------------------------------------------------------------------
 def combine_source(unit_weights: bool) -> list[str]:
-    """Source lines of ``combine_bias`` and ``combine_shaping``: the rule's kernels with the
-    advisors' weights w_i(e) (:mod:`advice.weights`).
+    """Source lines of ``weigh``, ``combine_bias`` and ``combine_shaping``: an advisor's
+    weight w_i(e) (:mod:`advice.weights`) applied, and the rule's kernels on every advisor.
 
-    ``combine_bias(table, w, i)`` is k_i = w_i(e) θ_i, the factor of advisor i's bias, and
-    ``combine_shaping(table, total, i, w, f)`` returns ``(f_i, F)``: f_i = w_i(e) F_i and the
-    rule's fold of it into the combined shaping F. With ``unit_weights`` (every advisor's
-    weight the constant 1, the default) w is left out: w × x = x exactly, so the results are
-    the same, and the step compiles as if weights did not exist (with the ``sum`` rule, k_i is
-    the constant 1 and its test folds away).
+    ``weigh(w, x)`` is w x (f_i = w_i(e) F_i); ``combine_bias(table, w, k, state)`` writes the
+    factors k_i of the advisors' biases from their weights ``w``, and
+    ``combine_shaping(table, f, state)`` is the rule's F from every f_i. With ``unit_weights``
+    (every advisor's weight the constant 1, the default) ``weigh`` leaves w out: w × x = x
+    exactly, so the results are the same.
     """
     w = "" if unit_weights else "w * "
     why = "every weight is the constant 1: left out" if unit_weights else "w = w_i(e)"
@@ -234,14 +233,18 @@ def combine_source(unit_weights: bool) -> list[str]:
         "",
         "",
         '@njit(inline="always")',
-        "def combine_bias(table, w, i):",
-        f"    return {w}rule_bias(i, table.rule_params)  # k_i = w_i(e) θ_i ({why})",
+        "def weigh(w, x):",
+        f"    return {w}x  # w_i(e) x ({why})",
         "",
         "",
         '@njit(inline="always")',
-        "def combine_shaping(table, total, i, w, f):",
-        f"    f_i = {w}f  # f_i = w_i(e) F_i ({why})",
-        "    return f_i, rule_shaping(total, i, f_i, table.rule_params)",
+        "def combine_bias(table, w, k, state):",
+        "    rule_bias(w, table.rule_params, state, k)  # k_i = w_i(e) θ_i",
+        "",
+        "",
+        '@njit(inline="always")',
+        "def combine_shaping(table, f, state):",
+        "    return rule_shaping(f, table.rule_params, state)",
     ]
 
 
@@ -341,8 +344,8 @@ def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], c
         "",
     ]
     plugins = ("Plugins(env_step, env_reset, feat_index, feat_covers, bias_of, learn_of, "
-               "shaping_of, combine_shaping, combine_bias, follow_of, target_of, update_of, "
-               "select_of)")
+               "shaping_of, weigh, combine_shaping, combine_bias, follow_of, target_of, "
+               "update_of, select_of)")
     lines += entry_points_source(plugins, cache)
     return "\n".join(lines)
 
@@ -401,7 +404,7 @@ _WARNED: list[bool] = []
 def specialised_step(
     slots: list[Slot], feat_index: Any, feat_covers: Any, env_step: Any = None,
     env_reset: Any = None, rule: tuple[Any, Any] | None = None, diagnostics: bool = False,
-    unit_weights: bool = False, learners: list[LearnerSlot] | None = None,
+    unit_weights: bool = False, learners: list[LearnerSlot] = (),
     select: Any = None,
 ) -> types.ModuleType:
     """The generated module of the step for these kernels: ``run_episodes``, ``act_batch``
@@ -416,7 +419,7 @@ def specialised_step(
         unit_weights: Every advisor's weight is the constant 1 (:func:`combine_source`): the
             step leaves the weights out. Same results; the agent asks for the general step as
             soon as a weight is anything else.
-        learners: One :class:`LearnerSlot` per member (default: one Sarsa(λ) member).
+        learners: One :class:`LearnerSlot` per member.
         select: The ensemble rule's kernel (default: one member's own greedy choice).
     """
     if not slots:
@@ -424,7 +427,8 @@ def specialised_step(
     if rule is None:  # the sum rule's kernels (advice.combinations.SUM), found by name
         rule = (sys.modules["advice.combinations"].sum_shaping,
                 sys.modules["advice.combinations"].unit_bias)
-    learners = learners or [default_learner()]
+    if not learners:
+        raise ValueError("specialised_step needs one learner slot per member (at least one)")
     follow = step.count_follow if diagnostics else step.no_follow
     kernels = {"feat_index": feat_index, "feat_covers": feat_covers, "rule_shaping": rule[0],
                "rule_bias": rule[1], "follow": follow,
@@ -444,13 +448,6 @@ def specialised_step(
     inline = ("rule_shaping", "rule_bias", "select",
               *[f"{k}_{m}" for m in range(n_learners) for k in ("target", "update")])
     return load_step(kernels, slots, source, salt=f"unit_weights:{unit}\n", inline=inline)
-
-
-def default_learner() -> LearnerSlot:
-    """Sarsa(λ)'s kernels (:data:`advice.learners.SARSA`), found by name."""
-    from advice.learners import SARSA
-
-    return LearnerSlot(SARSA.target, SARSA.update)
 
 
 def load_step(

@@ -132,6 +132,7 @@ class AdviceShaping:
                             f"{combination!r}")
         self.combination = combination
         self.rule_params = combination.params_for(len(self.advisors))
+        self.rule_state = np.zeros(max(1, combination.state_size))  # the rule's own memory
         self.features = features
         self.n_actions = n_actions
         self._params = [
@@ -186,7 +187,6 @@ class AdviceShaping:
         s2 = np.ascontiguousarray(next_state, dtype=np.float64)
         a = int(action)
         idx = self._index(s) if self._learning else None
-        total = 0.0
         for k, adv in enumerate(self.advisors):
             sig_p, pot_p = self._params[k]
             kind = adv.method.id
@@ -209,7 +209,8 @@ class AdviceShaping:
             w = weight_at(*adv.weight.encode(), float(self.episode))
             f_i = w * f  # f_i = w_i(e) F_i
             self.last[k] = f_i
-            total = self.combination.shaping(total, k, f_i, self.rule_params)
+        # the rule's F from every f_i (sum: Σ_i f_i)
+        total = self.combination.shaping(self.last, self.rule_params, self.rule_state)
         if not np.isfinite(total):
             raise ValueError(f"the shaping became non-finite: {self.last.tolist()} per advisor "
                              f"({', '.join(a.name for a in self.advisors)})")

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import envs  # noqa: F401 - registers the environments
-from advice import methods, potentials, signals
+from advice import learners, methods, potentials, signals
 from advice.registry import PluginWarning
 
 os.environ.setdefault("ADVICE_JIT", "generic")
@@ -39,6 +39,7 @@ def forget_plugin():
         signals.refresh()
         potentials.refresh()
         methods.refresh()
+        learners.refresh()
 
 
 @pytest.fixture(scope="module")

@@ -227,3 +227,32 @@ def test_the_entry_point_is_importable(name):
     from experiments.results import load_target
 
     assert callable(load_target(name))
+
+
+def _kernels(tree: ast.Module):
+    """The functions of a module compiled with numba (decorated ``@njit``/``@njit(...)``)."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef):
+            for deco in node.decorator_list:
+                target = deco.func if isinstance(deco, ast.Call) else deco
+                if isinstance(target, ast.Name) and target.id == "njit":
+                    yield node
+
+
+def test_no_kernel_takes_more_than_ten_parameters():
+    """The step's kernels take a few named groups of arguments (issue: one step for every
+    learner), not the 24-29 positional ones numba's call limit once forced into tuples."""
+    wide = []
+    for name, path in MODULES.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for fn in _kernels(tree):
+            args = fn.args
+            count = len(args.posonlyargs) + len(args.args) + len(args.kwonlyargs)
+            if count > 10:
+                wide.append(f"{name}.{fn.name} ({count})")
+    assert not wide, f"kernels with more than ten parameters: {wide}"
+
+
+def test_the_kernel_counter_sees_a_wide_kernel():
+    tree = ast.parse("@njit(cache=True)\ndef f(a, b, c, d, e, f, g, h, i, j, k):\n    pass\n")
+    assert [fn.name for fn in _kernels(tree)] == ["f"]

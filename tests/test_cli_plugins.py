@@ -51,14 +51,19 @@ from experiments.studies.figure_1a import grid_advisors  # noqa: E402
 
 
 @njit(cache=True, inline="always")
-def _strongest(total, i, f_i, params):
+def _strongest(f, params, state):
     """The shaping of largest magnitude alone."""
-    return f_i if abs(f_i) > abs(total) else total
+    best = 0.0
+    for f_i in f:
+        if abs(f_i) > abs(best):
+            best = f_i
+    return best
 
 
 @njit(cache=True, inline="always")
-def _unit(i, params):
-    return 1.0
+def _unit(w, params, state, k):
+    for i in range(w.shape[0]):
+        k[i] = w[i]
 
 
 combinations.register("test-cli/strongest-v0", lambda: CombinationRule(

@@ -20,19 +20,17 @@ def cell(x, y):
 
 
 def test_rule_kernels_by_hand():
+    """Rules see every advisor at once: F from the vector of f_i, k from the vector of w_i."""
     f = np.array([1.5, -2.0, 0.25])
+    w = np.array([1.0, 0.5, 0.0])
     theta = np.array([2.0, 0.5, 4.0])
-
-    def fold(kernel, params):
-        total = 0.0
-        for i, f_i in enumerate(f):
-            total = kernel(total, i, f_i, params)
-        return total
-
-    assert fold(sum_shaping, np.zeros(0)) == 1.5 - 2.0 + 0.25
-    assert unit_bias(2, np.zeros(0)) == 1.0
-    assert fold(weighted_shaping, theta) == 2.0 * 1.5 + 0.5 * -2.0 + 4.0 * 0.25
-    assert weighted_bias(1, theta) == 0.5
+    state, k = np.zeros(1), np.full(3, np.nan)
+    assert sum_shaping(f, np.zeros(0), state) == 1.5 - 2.0 + 0.25
+    unit_bias(w, np.zeros(0), state, k)
+    np.testing.assert_array_equal(k, [1.0, 0.5, 0.0])
+    assert weighted_shaping(f, theta, state) == 2.0 * 1.5 + 0.5 * -2.0 + 4.0 * 0.25
+    weighted_bias(w, theta, state, k)
+    np.testing.assert_array_equal(k, [2.0, 0.25, 0.0])
 
 
 def test_registry_and_entry_point_group():

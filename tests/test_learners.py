@@ -95,3 +95,53 @@ def test_an_ensemble_takes_a_learner_and_every_member_uses_it():
     ens.learn([[S]], [1], [0.0], [[S2]], [False])
     expected = 0.7 * 1.0 + 0.3 * 1.6 / 3
     np.testing.assert_allclose(ens.q[0, :, S, 1], ALPHA * GAMMA * expected)
+
+
+# -- a learner from another package, through its entry point only ---------------------------
+DOUBLE_Q = "example/double-q-v0"
+
+
+def test_double_q_learning_from_the_example_package_by_hand(plugin_site):
+    import sys
+
+    assert "example_advice_plugin.learners" not in sys.modules  # found, not imported
+    assert DOUBLE_Q in learners.ids()
+    changed = set()
+    for seed in range(8):  # the coin: one of the two tables learns, the other evaluates
+        agent = agent_with(DOUBLE_Q, seed=seed)
+        agent.q[0, S2] = [0.2, 1.0, 0.4]  # Q_A: argmax 1
+        agent._aux[0, 0, S2] = [0.9, 0.1, 0.3]  # Q_B: argmax 0
+        agent.q[0, S, 2], agent._aux[0, 0, S, 2] = 0.3, -0.2
+        learn(agent, 2, 1.0)
+        a_delta = 1.0 + GAMMA * 0.1 - 0.3  # Q_B(s', argmax Q_A) − Q_A(s, a)
+        b_delta = 1.0 + GAMMA * 0.4 - (-0.2)  # Q_A(s', argmax Q_B) − Q_B(s, a)
+        if agent.q[0, S, 2] != 0.3:
+            assert agent.q[0, S, 2] == pytest.approx(0.3 + ALPHA * a_delta)
+            assert agent._aux[0, 0, S, 2] == -0.2
+            changed.add("A")
+        else:
+            assert agent._aux[0, 0, S, 2] == pytest.approx(-0.2 + ALPHA * b_delta)
+            changed.add("B")
+    assert changed == {"A", "B"}
+
+
+def test_double_q_learning_runs_alike_in_the_compiled_loop_and_through_act_learn(plugin_site):
+    from conftest import drive_gymnasium_grid
+
+    from envs import GridWorldEnv
+
+    runs, episodes, size, max_steps = 3, 4, 5, 150
+
+    def make():
+        return SarsaAgent(4, one_hot((size, size)),
+                          [Advisor("dynamic-pb-vf", signal="grid/right-down-v0")], runs=runs,
+                          gamma=0.9, epsilon=0.2, alpha=0.3, seed=4, learner=DOUBLE_Q)
+
+    fast = make()
+    log = fast.run(GridWorldEnv(size=size, max_steps=max_steps), episodes, progress=False)
+    slow = make()
+    steps = drive_gymnasium_grid(slow, runs, episodes, size, max_steps)
+    np.testing.assert_array_equal(steps, log.steps)
+    np.testing.assert_array_equal(slow.q, fast.q)
+    np.testing.assert_array_equal(slow._aux, fast._aux)
+    assert np.any(fast._aux != 0.0)  # the second table learnt

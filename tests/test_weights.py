@@ -164,11 +164,11 @@ def test_unit_weights_step_is_chosen_only_while_every_weight_is_one():
     agent = make_agent(dynamic(), Advisor("non-pb-advice", signal="grid/left-up-v0"))
     env = GridWorldEnv(size=SIZE, max_steps=50)
     unit = agent.specialised_step(env)
-    assert "return rule_bias(i, table.rule_params)" in open(unit.__file__).read()
+    assert "    return x  # w_i(e) x" in open(unit.__file__).read()
     agent.set_weight(1, 0.5)
     general = agent.specialised_step(env)
     assert general is not unit
-    assert "return w * rule_bias(i, table.rule_params)" in open(general.__file__).read()
+    assert "    return w * x  # w_i(e) x" in open(general.__file__).read()
     agent.set_weight(1, 1.0)
     assert agent.specialised_step(env) is unit
     agent.set_weight(0, Weight.linear(1.0, 1.0, 3))  # w = 1 throughout, but not a constant
