@@ -269,10 +269,17 @@ class SarsaAgent:
         self.combination = combination
         self._combination_params = dict(combination_params or {})  # for save
         self.diagnostics = bool(diagnostics)
+        not_a_seed = isinstance(seed, (bool, np.bool_, str, bytes))
+        if not_a_seed or isinstance(seed, (int, np.integer)) and seed < 0:
+            raise ValueError(f"seed must be an int ≥ 0 or one SeedSequence per run; got {seed!r}")
         if isinstance(seed, (int, np.integer)):
             seeds = np.random.SeedSequence(int(seed)).spawn(self.runs)
         else:
-            seeds = list(seed)
+            try:
+                seeds = list(seed)
+            except TypeError:
+                raise ValueError(f"seed must be an int ≥ 0 or one SeedSequence per run; got "
+                                 f"{seed!r}") from None
             if len(seeds) != self.runs:
                 raise ValueError(
                     f"seed: need one SeedSequence per run ({self.runs}); got {len(seeds)}"

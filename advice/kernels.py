@@ -229,9 +229,9 @@ def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, ou
             if not covered(plug, s, task.feat_params, idx, n_features):
                 status[r] = NOT_COVERED
                 break
-            a = first_action(plug, tab, run, s)
-            if not 0 <= a < n_actions:
-                status[r] = BAD_RULE_ACTION
+            a, st = first_action(plug, tab, run, s)
+            if st != 0:  # a non-finite value, or the rule's action outside [0, A)
+                status[r] = st
                 break
             steps = 0
             ret = 0.0
@@ -298,9 +298,7 @@ def act_batch(plug, tab, feat_params, state, states, active, idx, actions):
         if bad or not active[r]:
             continue
         run = _view(state, r, idx[r], idx[r], qs, qb, scratch, share, f_out, k)
-        actions[r] = first_action(plug, tab, run, states[r])
-        if not 0 <= actions[r] < n_actions:
-            status[r] = BAD_RULE_ACTION
+        actions[r], status[r] = first_action(plug, tab, run, states[r])
     keep_alive(floats, values)
 
 

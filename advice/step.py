@@ -185,11 +185,28 @@ def step_context(constants, scale, tr, rng):
 
 
 @njit(inline="always")
+def _nonfinite_bias(plug, adv, run, state, idx, ctx, lo, hi):
+    """The first of the advisors ``lo`` .. ``hi - 1`` whose bias at ``state`` is not finite
+    (−1 if none is: then Q itself is), found again through the scratch ``qb``."""
+    qb = run.qb
+    for i in range(lo, hi):
+        for b in range(qb.shape[0]):
+            qb[b] = 0.0
+        plug.bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), qb)
+        for b in range(qb.shape[0]):
+            if not np.isfinite(qb[b]):
+                return i
+    return -1
+
+
+@njit(inline="always")
 def _member_values(plug, tab, run, state, idx, ctx):
     """qs[m] = Q_m(state, ·) + Σ_i k_i bias_i(state, ·) over member m's advisors, every m.
 
     A factor of 1 (the plain sum) lets the bias kernel add to the row itself; another goes
-    through the scratch ``qb`` (A,); a factor of 0 skips the advisor.
+    through the scratch ``qb`` (A,); a factor of 0 skips the advisor. Returns a status: 0, or
+    ``NONFINITE_ADVICE + i`` when advisor i's bias made a value non-finite (``NONFINITE_Q``
+    when Q's own value is), so that no action is chosen on it.
     """
     adv, first, tr, qb = tab.adv, tab.members.first, run.tr, run.qb
     n_actions = run.qs.shape[1]
@@ -209,6 +226,11 @@ def _member_values(plug, tab, run, state, idx, ctx):
                 plug.bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), qb)
                 for b in range(n_actions):
                     row[b] += k * qb[b]
+        for b in range(n_actions):
+            if not np.isfinite(row[b]):
+                bad = _nonfinite_bias(plug, adv, run, state, idx, ctx, lo, hi)
+                return np.int64(NONFINITE_Q if bad < 0 else NONFINITE_ADVICE + bad)
+    return np.int64(0)
 
 
 @njit(inline="always")
@@ -282,11 +304,12 @@ def _chosen(plug, tab, run, state, idx, ctx, action):
 
 @njit(inline="always")
 def first_action(plug, tab, run, state):
-    """The action of one run in the first state of an episode (features ``run.idx``).
+    """The action of one run in the first state of an episode (features ``run.idx``) and a
+    status: 0, :data:`BAD_RULE_ACTION` for a rule's action outside [0, A), or a code of a
+    non-finite value (the caller stops the run).
 
     Traces, the methods' memory and the episode's counts start at 0; the advisors' weights
-    w_i(e) are read for the episode. An action outside [0, A) is the rule's error: the caller
-    stops the run (:data:`BAD_RULE_ACTION`).
+    w_i(e) are read for the episode.
     """
     adv, tr, constants = tab.adv, run.tr, tab.constants
     for m in range(run.q.shape[0]):
@@ -304,11 +327,14 @@ def first_action(plug, tab, run, state):
         tr.decisions[0] = 0.0
     scale = 1.0 / run.idx.shape[0] if constants.divide else 1.0
     ctx = step_context(constants, scale, tr, run.rng)
-    _member_values(plug, tab, run, state, run.idx, ctx)
-    a = _choose(plug, tab, run, run.idx, ctx.epsilon)
-    if 0 <= a < run.qs.shape[1]:
-        _chosen(plug, tab, run, state, run.idx, ctx, a)
-    return a
+    status = _member_values(plug, tab, run, state, run.idx, ctx)
+    if status != 0:
+        return np.int64(0), status
+    a = np.int64(_choose(plug, tab, run, run.idx, ctx.epsilon))
+    if not 0 <= a < run.qs.shape[1]:
+        return a, np.int64(BAD_RULE_ACTION)
+    _chosen(plug, tab, run, state, run.idx, ctx, a)
+    return a, status
 
 
 @njit(inline="always")
@@ -332,7 +358,9 @@ def transition(plug, tab, run, alpha, s, a, reward, s2, terminal, given):
     ctx = step_context(constants, scale, tr, run.rng)
     a2 = np.int64(0)
     if not terminal:
-        _member_values(plug, tab, run, s2, idx2, ctx)
+        status = _member_values(plug, tab, run, s2, idx2, ctx)
+        if status != 0:  # no action is chosen on a non-finite value
+            return a2, status
         if given < 0:
             a2 = np.int64(_choose(plug, tab, run, idx2, ctx.epsilon))
             if not 0 <= a2 < run.qs.shape[1]:  # nothing learns from another state's Q

@@ -203,3 +203,9 @@ def test_a_bad_advice_threads_is_named_by_the_agent_too(monkeypatch, value):
 def test_per_run_seeds_that_are_not_seed_sequences_are_named(seed):
     with pytest.raises(ValueError, match=r"seed: give a root seed .* item 0 is"):
         SarsaAgent(n_actions=4, features=one_hot((4, 4)), runs=2, seed=seed)
+
+
+@pytest.mark.parametrize("seed", [1.5, -3, True, "7", None])
+def test_a_scalar_seed_that_is_not_a_non_negative_int_is_named(seed):
+    with pytest.raises(ValueError, match=r"seed must be an int ≥ 0 or one SeedSequence per run"):
+        SarsaAgent(n_actions=4, features=one_hot((4, 4)), runs=2, seed=seed)

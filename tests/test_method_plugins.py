@@ -180,3 +180,24 @@ def test_a_plain_python_signal_kernel_is_a_plugin_error_not_a_typing_error():
 
     with pytest.raises(PluginError, match="signal Plain's kernel must be compiled with numba"):
         SarsaAgent(4, one_hot((3, 3)), [Advisor("non-pb-advice", signal=Plain())])
+
+
+@njit
+def _nan_bias_away_from_start(state, idx, ctx, adv, signal, potential, qs):
+    if state[0] >= 1.0:  # the probe (the start state, x = 0) sees a finite bias
+        qs[0] = np.nan
+
+
+@pytest.mark.parametrize("where", ["loop", "api"])
+def test_a_bias_that_turns_nan_away_from_the_probe_stops_the_run_naming_it(where):
+    method = ShapingMethod("test/nan-away-v0", bias=_nan_bias_away_from_start)
+    agent = SarsaAgent(4, one_hot((3, 3)), [Advisor(method, name="late-nan")], runs=1,
+                       epsilon=0.0, seed=0)
+    with pytest.raises(PluginError, match="advisor 'late-nan': method test/nan-away-v0 "
+                                          "returned a non-finite value"):
+        if where == "loop":
+            agent.run(GridWorldEnv(size=3, max_steps=50), 3, progress=False)
+        else:
+            agent.act([[0, 0]])
+            agent.learn([[0, 0]], [DOWN], [0.0], [[1, 0]], [False])
+    assert np.all(np.isfinite(agent.q))  # nothing learnt from the NaN
