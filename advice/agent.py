@@ -17,7 +17,7 @@ import numba
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
-from advice import generic_step, kernels, tiers
+from advice import generic_step, kernels, python_loop, tiers
 from advice.advisor import Advisor
 from advice.batch_inputs import action_batch, flag_batch, reward_batch, state_batch
 from advice.combinations import CombinationRule, combinations
@@ -625,7 +625,10 @@ class SarsaAgent:
         """Run ``n_episodes`` more episodes of every run in the compiled loop.
 
         Args:
-            env: An environment with a ``kernel()`` method (``envs``) or its ``EnvKernel``.
+            env: An environment with a ``kernel()`` method (``envs``) or its ``EnvKernel``;
+                or any Gymnasium env (a batch of one run), a list of one per run, or a vector
+                env of one sub-env per run, run step by step through ``act``/``learn`` with
+                the same bookkeeping (:mod:`advice.python_loop`).
             n_episodes: Episodes per run (≥ 1).
             progress: Show a progress bar (default: only on a terminal).
 
@@ -633,6 +636,10 @@ class SarsaAgent:
             The :class:`EpisodeLog` of these episodes.
         """
         n_episodes = check_int("n_episodes", n_episodes, low=1)
+        if python_loop.drives(env):  # no compiled kernel: the Python API's loop
+            outputs = self._episode_outputs(n_episodes)
+            python_loop.run(self, env, outputs, self._traces, progress)
+            return self._episode_log(outputs)
         ek = env.kernel() if hasattr(env, "kernel") else env
         if ek.n_actions != self.n_actions:
             raise ValueError(
