@@ -181,8 +181,8 @@ def _batch(agent, env):
             )
         mode = env.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
         mode = mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
-        obs = _Observations(agent, name, env.single_observation_space)
         start = _action_start(agent, name, env.single_action_space)
+        obs = _Observations(agent, name, env.single_observation_space)
         driver = {AutoresetMode.NEXT_STEP: _NextStep, AutoresetMode.SAME_STEP: _SameStep,
                   AutoresetMode.DISABLED: _Disabled}[mode]
         return driver(env, name, obs, start)
@@ -201,10 +201,8 @@ def _batch(agent, env):
                 f"env: a list of envs has one per run; got {len(env)}, the agent runs={runs}"
             )
         name = _name(env[0])
-        obs = [_Observations(agent, f"{name} (run {r})", e.observation_space)
-               for r, e in enumerate(env)]
-        starts = [_action_start(agent, f"{name} (run {r})", e.action_space)
-                  for r, e in enumerate(env)]
+        starts = [_action_start(agent, _name(e), e.action_space) for e in env]
+        obs = [_Observations(agent, _name(e), e.observation_space) for e in env]
         return _Separate(list(env), name, obs[0], starts)
     raise TypeError(f"env must be {ALLOWED_ENVS}; got {env!r:.120}")
 

@@ -96,7 +96,7 @@ def frozen_lake_kernel(
     is_slippery: bool = True,
     success_rate: float = 1.0 / 3.0,
     reward_schedule: tuple[float, float, float] = (1, 0, 0),
-    max_steps: int | None = None,
+    max_steps: int = 100,
 ) -> EnvKernel:
     """The twin of ``gymnasium.make("FrozenLake-v1", ...)`` with the same arguments.
 
@@ -108,8 +108,8 @@ def frozen_lake_kernel(
             to either side of it with equal probability.
         success_rate: The probability of the intended move when slippery.
         reward_schedule: The rewards of entering the goal, a hole and a frozen cell.
-        max_steps: The time limit (default: Gymnasium's, 100 steps for a 4 × 4 map and 200
-            for the 8 × 8 one; 100 for a map of your own).
+        max_steps: The time limit: ``FrozenLake-v1``'s 100 steps by default
+            (``FrozenLake8x8-v1`` is ``map_name="8x8", max_steps=200``).
 
     Raises:
         ValueError: An unknown ``map_name``, a map with a letter other than S, F, H, G or
@@ -132,8 +132,6 @@ def frozen_lake_kernel(
     starts /= starts.sum()  # as Gymnasium's initial_state_distrib
     head = [nrow, ncol, float(bool(is_slippery)), success_rate, (1.0 - success_rate) / 2.0,
             *map(float, reward_schedule)]
-    if max_steps is None:
-        max_steps = 200 if desc is MAPS["8x8"] else 100
     return EnvKernel(
         step=frozen_lake_step, reset=frozen_lake_reset,
         params=np.concatenate([np.array(head, dtype=np.float64), tiles, starts]),
