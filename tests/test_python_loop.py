@@ -137,15 +137,22 @@ def grid_agent(**kw):
                       seed=5, **kw)
 
 
-def test_the_grid_vector_env_through_run_is_the_compiled_loop_with_its_logs():
+@pytest.mark.parametrize("mode", [None, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED])
+def test_the_grid_vector_env_through_run_is_the_compiled_loop_with_its_logs(mode):
     """The library's own grid as a plain Gymnasium vector env (no kernel): shaping, the
-    diagnostics' counts, Φ, Q and every stream as the compiled loop leaves them."""
+    diagnostics' counts, Φ, Q and every stream as the compiled loop leaves them. Many
+    episodes are truncated: their last state bootstraps, so it must be the right one."""
     fast = grid_agent(diagnostics=True)
     log = fast.run(GridWorldEnv(size=6, max_steps=60), 8)
     slow = grid_agent(diagnostics=True)
-    venv = gymnasium.make_vec("advice/GridWorld-v0", num_envs=3,
-                              vectorization_mode="vector_entry_point", size=6, max_steps=60)
+    if mode is None:  # the grid's own vector twin (NEXT_STEP)
+        venv = gymnasium.make_vec("advice/GridWorld-v0", num_envs=3,
+                                  vectorization_mode="vector_entry_point", size=6, max_steps=60)
+    else:
+        venv = gymnasium.make_vec("advice/GridWorld-v0", num_envs=3, vectorization_mode="sync",
+                                  vector_kwargs={"autoreset_mode": mode}, size=6, max_steps=60)
     assert not hasattr(venv, "kernel")
+    assert (log.steps == 60).sum() > 3
     slow_log = slow.run(venv, 8)
     assert_same_runs(fast, slow, log, slow_log)
     assert np.abs(log.shaping).sum() > 0 and log.opinions.sum() > 0
