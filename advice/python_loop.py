@@ -97,17 +97,13 @@ class _Episodes:
         runs, self.n_episodes = outputs[0].shape
         self.counts = [counts.follow] + ([counts.decisions] if len(outputs) > 4 else [])
         self.finished = np.zeros(runs, dtype=np.int64)  # episodes each run finished here
+        self.live = self.finished < self.n_episodes  # the runs that have episodes left
         self.steps = np.zeros(runs, dtype=np.int64)
         self.ret = np.zeros(runs)
         self.shaping = np.zeros(outputs[2].shape[::2])  # (runs, advisors)
         self.per_step = agent.step_size.every == "step"
         self.bar = progress_bar(self.n_episodes, progress, f"{name} x{runs} runs", "episode")
         self.shown = 0
-
-    @property
-    def live(self) -> np.ndarray:
-        """The runs that have episodes left."""
-        return self.finished < self.n_episodes
 
     def start(self, states, rows, actions=None) -> np.ndarray:
         """Start the episodes of ``rows`` at ``states``; their first actions, merged into
@@ -125,9 +121,14 @@ class _Episodes:
         truncated = np.asarray(truncated, dtype=bool).reshape(-1)
         next_actions, f = self.agent.learn(states, actions, rewards, next_states, terminated,
                                            active=rows)
-        self.steps[rows] += 1
-        self.ret[rows] += rewards[rows]
-        self.shaping[rows] += f[rows]
+        if rows.all():
+            self.steps += 1
+            self.ret += rewards
+            self.shaping += f
+        else:
+            self.steps[rows] += 1
+            self.ret[rows] += rewards[rows]
+            self.shaping[rows] += f[rows]
         if self.per_step:
             self._decay(rows)
         done = rows & (terminated | truncated)
@@ -155,6 +156,7 @@ class _Episodes:
                     out[r, e] = count[r] if out.ndim > 2 else count[r, 0]
         self.agent.end_episode(done)
         self.finished[done] += 1
+        self.live = self.finished < self.n_episodes
         lowest = int(self.finished.min())
         if self.bar is not None and lowest > self.shown:
             self.bar.update(lowest - self.shown)
@@ -279,16 +281,16 @@ class _Separate:
         while book.live.any():
             live = book.live
             next_states = states.copy()
-            for r in np.flatnonzero(live):
+            for r in (range(runs) if live.all() else np.flatnonzero(live)):
                 obs, rewards[r], terminated[r], truncated[r], _ = self.envs[r].step(
                     int(actions[r]) + int(self.starts[r]))
                 next_states[r] = self.obs.one(obs)
             actions, done = book.learn(states, actions, rewards, next_states, terminated,
                                        truncated, live)
             fresh = done & book.live
-            for r in np.flatnonzero(fresh):
-                next_states[r] = self.obs.one(self.envs[r].reset()[0])
             if fresh.any():
+                for r in np.flatnonzero(fresh):
+                    next_states[r] = self.obs.one(self.envs[r].reset()[0])
                 actions = book.start(next_states, fresh, actions)
             states = next_states
 

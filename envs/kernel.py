@@ -16,6 +16,10 @@ environment class. ``rng`` is the run's own random stream (uint64[4], drawn from
 dynamics (random starts, slippery moves) draw from it, so that each run stays reproducible and
 independent of the others whatever the batch size or thread count. The paper's environments
 are deterministic and do not draw from it (the cart-pole's start noise, 0 by default, does).
+
+docs/writing-environments.md gives the protocol's rules and a worked example
+(:mod:`envs.frozen_lake`, Gymnasium's FrozenLake as a kernel); an environment without a kernel
+runs in ``agent.run`` through :mod:`advice.python_loop`.
 """
 
 from __future__ import annotations
