@@ -54,20 +54,23 @@ def test_run_on_a_gymnasium_env_is_the_hand_written_loop():
     env.reset(seed=7)
     steps = np.zeros((1, episodes), dtype=np.int64)
     returns = np.zeros((1, episodes))
+    shaping = np.zeros((1, episodes, 1))
     for e in range(episodes):
         obs, _ = env.reset()
         actions = slow.act([[obs]])
         while True:
             obs2, reward, terminated, truncated, _ = env.step(int(actions[0]))
-            actions, _ = slow.learn([[obs]], actions, [reward], [[obs2]], [terminated])
+            actions, f = slow.learn([[obs]], actions, [reward], [[obs2]], [terminated])
             steps[0, e] += 1
             returns[0, e] += reward
+            shaping[0, e] += f[0]
             obs = obs2
             if terminated or truncated:
                 break
         slow.end_episode([True])
     np.testing.assert_array_equal(log.steps, steps)
     np.testing.assert_array_equal(log.returns, returns)
+    np.testing.assert_array_equal(log.shaping, shaping)
     assert returns.sum() > 0  # it reached the goal: the returns say something
     np.testing.assert_array_equal(fast.q, slow.q)
     np.testing.assert_array_equal(fast.alpha, slow.alpha)
