@@ -286,3 +286,10 @@ def test_an_observation_the_features_do_not_cover_names_the_state():
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"outside what the features one_hot.* cover"):
         agent.run(env, 50)
+
+
+def test_the_progress_bar_shows_the_gymnasium_env(capsys):
+    env = gymnasium.make("FrozenLake-v1")
+    env.reset(seed=0)
+    lake_agent().run(env, 20, progress=True)
+    assert "FrozenLake-v1 x1 runs" in capsys.readouterr().err
