@@ -66,11 +66,13 @@ def run(agent, env, outputs: tuple, counts, progress: bool | None = None) -> Non
     Args:
         agent: A :class:`advice.SarsaAgent` or :class:`advice.EnsembleAgent`.
         env: A ``gymnasium.Env``, a list of them (one per run) or a ``VectorEnv``.
-        outputs: The agent's episode arrays, filled here: steps and returns (runs, episodes),
-            shaping (runs, episodes, advisors), then the counts' per-episode arrays.
-        counts: The agent's per-episode counters (a named tuple with ``follow`` and, for an
-            ensemble, ``decisions``), copied into ``outputs[3:]`` at each episode's end when
-            those arrays have one column per episode (diagnostics on, or an ensemble).
+        outputs: The agent's episode arrays (:class:`advice.kernels.Outputs`), filled here:
+            steps and returns (runs, episodes), shaping (runs, episodes, advisors), then the
+            per-episode counts.
+        counts: The agent's counters of the episode in progress (its traces: ``follow``,
+            ``member_follow``, ``decisions``), copied at each episode's end into the outputs'
+            field of the same name when that has one column per episode (it is recorded:
+            diagnostics on, or an ensemble's members).
         progress: Show a progress bar (default: only on a terminal).
 
     Raises:
@@ -95,7 +97,9 @@ class _Episodes:
         self.agent = agent
         self.outputs = outputs
         runs, self.n_episodes = outputs[0].shape
-        self.counts = [counts.follow] + ([counts.decisions] if len(outputs) > 4 else [])
+        # the per-episode counters the outputs record, by name (follow, member_follow, ...)
+        self.counts = [(getattr(outputs, name), getattr(counts, name))
+                       for name in outputs._fields[3:] if hasattr(counts, name)]
         self.finished = np.zeros(runs, dtype=np.int64)  # episodes each run finished here
         self.live = self.finished < self.n_episodes  # the runs that have episodes left
         self.steps = np.zeros(runs, dtype=np.int64)
@@ -151,8 +155,8 @@ class _Episodes:
             out_steps[r, e] = self.steps[r]
             out_return[r, e] = self.ret[r]
             out_shaping[r, e] += self.shaping[r]
-            for out, count in zip(self.outputs[3:], self.counts, strict=True):
-                if out.shape[1] == self.n_episodes:  # one column per episode
+            for out, count in self.counts:
+                if out.shape[1] == self.n_episodes:  # one column per episode: it is recorded
                     out[r, e] = count[r] if out.ndim > 2 else count[r, 0]
         self.agent.end_episode(done)
         self.finished[done] += 1
