@@ -114,7 +114,7 @@ def test_double_q_learning_from_the_example_package_by_hand(plugin_site):
         agent.q[0, S, 2], agent._aux[0, 0, S, 2] = 0.3, -0.2
         learn(agent, 2, 1.0)
         a_delta = 1.0 + GAMMA * 0.1 - 0.3  # Q_B(s', argmax Q_A) − Q_A(s, a)
-        b_delta = 1.0 + GAMMA * 0.4 - (-0.2)  # Q_A(s', argmax Q_B) − Q_B(s, a)
+        b_delta = 1.0 + GAMMA * 0.2 - (-0.2)  # Q_A(s', argmax Q_B) − Q_B(s, a)
         if agent.q[0, S, 2] != 0.3:
             assert agent.q[0, S, 2] == pytest.approx(0.3 + ALPHA * a_delta)
             assert agent._aux[0, 0, S, 2] == -0.2

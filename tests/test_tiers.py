@@ -15,7 +15,16 @@ import numpy as np
 import pytest
 from conftest import drive_gymnasium_grid
 
-from advice import Advisor, SarsaAgent, StepSize, Weight, generic_step, one_hot, tiers
+from advice import (
+    Advisor,
+    EnsembleAgent,
+    SarsaAgent,
+    StepSize,
+    Weight,
+    generic_step,
+    one_hot,
+    tiers,
+)
 from envs import GridWorldEnv
 
 SIZE = 5
@@ -49,6 +58,28 @@ def test_generic_and_specialised_steps_give_the_same_bytes():
         log = agent.run(ENV, 12, progress=False)
         assert agent.tier_log == [(0, jit)]
         runs[jit] = _records(agent, log)
+    assert runs["generic"] == runs["specialised"]
+
+
+@pytest.mark.parametrize("learning", ["off-policy", "on-policy"])
+def test_an_ensemble_gives_the_same_bytes_in_both_tiers(learning):
+    """The ensemble runs the one step too: its generic and specialised steps agree on every
+    member's Q, every Φ and the members' counts."""
+    runs = {}
+    for jit in ("generic", "specialised"):
+        members = [
+            Advisor("dynamic-pb-vf", signal="grid/right-down-v0", c=1.0, beta=0.2, lam=0.5),
+            Advisor("static-pb", potential="grid/x-plus-y-v0", c=0.5),
+        ]
+        agent = EnsembleAgent(4, one_hot((SIZE, SIZE)), members, rule="majority",
+                              learning=learning, unshaped=True, runs=3, gamma=0.95,
+                              epsilon=0.1, lam=0.3, alpha=StepSize(0.2, 0.99), seed=5,
+                              threads=1, jit=jit)
+        log = agent.run(ENV, 10, progress=False)
+        assert agent.tier_log == [(0, jit)]
+        arrays = [agent.q, agent.phi, log.steps, log.shaping, log.opinions, log.followed,
+                  log.decisions, log.votes]
+        runs[jit] = [np.ascontiguousarray(a).tobytes() for a in arrays]
     assert runs["generic"] == runs["specialised"]
 
 
