@@ -19,15 +19,19 @@ from __future__ import annotations
 
 import os
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = [
+    "Footprint",
     "InsufficientMemoryError",
     "check_environment",
     "check_memory",
     "estimate_memory",
     "format_bytes",
+    "grid_learner",
     "memory_limit",
+    "tiled_learner",
 ]
 
 #: Bytes per weight slot (run x feature x action): Q, its trace and its trace index (8 each).
@@ -110,25 +114,38 @@ def memory_limit() -> tuple[int | None, str]:
     return max(0, limit - _resident()), f"{where} less what this process uses"
 
 
-def _features(config) -> tuple[int, int]:
-    """The largest feature count of the config's learners and its actions per state."""
-    out = [(4, 4)]  # a small grid (the counterexample's 2 x 2)
-    for name in ("size", "grid_size"):
-        side = getattr(config, name, None)
-        if isinstance(side, int):
-            out.append((side * side, 4))
-    if isinstance(getattr(config, "n_tilings", None), int):
-        hashed = getattr(config, "hash_size", 0)
-        dims = len(getattr(config, "tiling", ("xi", "xi_dot")))
-        tiles = config.n_tilings * (config.tiles_per_dim + 1) ** dims
-        out.append((hashed or tiles, 2))
-    return max(out, key=lambda fa: fa[0] * fa[1])
+@dataclass(frozen=True)
+class Footprint:
+    """What a run of a config holds, for :func:`estimate_memory`: a study's config says it
+    (its ``footprint()`` method), so the estimate reads no study's fields."""
+
+    runs: int
+    """Independent runs of each learner."""
+    episodes: int
+    """Episodes per run (the most of any learner)."""
+    learners: tuple[tuple[int, int], ...] = ()
+    """``(features, actions)`` of each kind of learner it builds; the largest counts."""
+    agents: int = 1
+    """Agents per run (independent learners of a multi-agent environment)."""
+    advisors: int = 1
+    """The most advisors (each with its Φ) of any learner."""
+    tasks: int = 1
+    """Tasks (learners run one after the other), each writing its records."""
 
 
-def _episodes(config) -> int:
-    counts = [getattr(config, n, 0) for n in ("episodes", "grid_episodes", "cp_episodes")]
-    counts.append(getattr(config, "warmup_episodes", 0) + getattr(config, "measure_episodes", 0))
-    return max(c for c in counts if isinstance(c, int))
+def grid_learner(size: int) -> tuple[int, int]:
+    """``(features, actions)`` of a learner on a ``size`` × ``size`` grid (one-hot, 4 moves)."""
+    return size * size, 4
+
+
+def tiled_learner(n_tilings: int, tiles_per_dim: int, dims: int,
+                  hash_size: int = 0) -> tuple[int, int]:
+    """``(features, actions)`` of a tile-coded learner of two actions (the cart-pole's)."""
+    return hash_size or n_tilings * (tiles_per_dim + 1) ** dims, 2
+
+
+#: The smallest learner counted (the counterexample's 2 x 2 grid).
+_SMALLEST = (4, 4)
 
 
 def estimate_memory(config, tasks: int | None = None) -> tuple[int, str]:
@@ -138,13 +155,13 @@ def estimate_memory(config, tasks: int | None = None) -> tuple[int, str]:
     runs × agents × features × actions × (24 + 32 per advisor) bytes; every record row (one
     per run, agent and episode of every task) costs about 400 bytes over the run. A sweep
     needs its largest point's learner and all points' records (a config with ``points()``
-    and ``point_config(point)``, as
-    :class:`experiments.sweep.SweepConfig`). A config without ``runs`` needs nothing this
-    estimate knows of (0).
+    and ``point_config(point)``, as :class:`experiments.sweep.SweepConfig`). What a run
+    holds is the config's own account, its ``footprint()`` (a :class:`Footprint`); a config
+    without one needs nothing this estimate knows of (0).
 
     Args:
         config: An experiment's config dataclass (or a sweep's).
-        tasks: The experiment's number of tasks (default: its number of variants).
+        tasks: The experiment's number of tasks (default: its footprint's).
 
     Returns:
         ``(bytes, what)``: the estimate and a short account of it for a message.
@@ -162,15 +179,14 @@ def _estimate(config, tasks: int | None) -> tuple[int, int, str]:
         largest = max(parts, key=lambda p: p[0] + p[1])
         return (max(p[0] for p in parts), sum(p[1] for p in parts),
                 f"{len(parts)} points; the largest: {largest[2]}")
-    runs = getattr(config, "runs", None)
-    if not isinstance(runs, int) or isinstance(runs, bool):
+    footprint = getattr(config, "footprint", None)
+    if not callable(footprint):
         return 0, 0, "nothing known"
-    agents = getattr(config, "n_agents", 1)
-    features, actions = _features(config)
-    advisors = max(1, *(len(getattr(config, n, ())) for n in ("grid_signals", "cp_signals")))
-    episodes = _episodes(config)
+    fp = footprint()
+    runs, agents, advisors, episodes = fp.runs, fp.agents, fp.advisors, fp.episodes
+    features, actions = max([_SMALLEST, *fp.learners], key=lambda fa: fa[0] * fa[1])
     if tasks is None:
-        tasks = len(getattr(config, "variants", ())) or 1
+        tasks = fp.tasks
     weights = runs * agents * features * actions * (_Q_BYTES + _PHI_BYTES * advisors)
     rows = runs * agents * episodes * tasks
     what = (f"{format_bytes(weights)} for a learner's weights ({runs} runs"

@@ -52,6 +52,7 @@ from envs.cart_pole import CartPoleEnv
 from envs.cart_pole_plugins import CART_POLE_VARIABLES, cart_pole_tiling
 from experiments.config import check_bounds, plugin_params, registered
 from experiments.plots import plot_learning_curves, save_figure
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import holm, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, to_markdown
@@ -173,6 +174,11 @@ class CombiningConfig:
     """Cart-pole: tiled variables (x too, so that the centring advice can be represented)."""
     seed: int = 0
     """Root seed; run i of every condition uses the i-th spawned SeedSequence."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, max(self.grid_episodes, self.cp_episodes),
+                         (grid_learner(self.grid_size),))
 
     def __post_init__(self):
         check_int("runs", self.runs, low=2)

@@ -39,6 +39,7 @@ from envs.counterexample import CounterexampleEnv
 from experiments.config import check_bounds
 from experiments.labels import method_labels, relabel
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint
 from experiments.statistics import paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, to_markdown
@@ -167,6 +168,10 @@ class CounterexampleConfig:
     #: The advice signal of each advice (``"bad"``, ``"good"``).
     ADVICE: ClassVar[dict[str, str]] = {"bad": "counterexample/bad-v0",
                                         "good": "counterexample/good-v0"}
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_common(self)

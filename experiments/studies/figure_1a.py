@@ -21,6 +21,7 @@ from envs import GridWorldEnv
 from experiments.config import check_bounds, check_methods, check_plugin, plugin_params
 from experiments.labels import method_labels, relabel
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import findings, paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -83,6 +84,11 @@ class GridFigureConfig:
     """How a variant's advisors combine: any registered combination rule (advice.combinations)."""
     seed: int = 0
     """Root seed; run i of every variant uses the i-th spawned SeedSequence."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (grid_learner(self.size),),
+                         tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_int("runs", self.runs, low=1)

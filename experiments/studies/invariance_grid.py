@@ -19,6 +19,7 @@ from advice import StepSize, one_hot
 from advice.features import FeatureKernel
 from advice.validation import check_int, check_number
 from envs import GridWorldEnv
+from experiments.resources import Footprint, grid_learner
 from experiments.studies.counterexample import (
     INVARIANCE_VARIANTS,
     check_common,
@@ -70,6 +71,11 @@ class GridInvarianceConfig:
 
     #: The advice signal of each advice: the paper's right/down, and its mirror left/up.
     ADVICE: ClassVar[dict[str, str]] = {"bad": "grid/left-up-v0", "good": "grid/right-down-v0"}
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (grid_learner(self.size),),
+                         tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_int("size", self.size, low=2)

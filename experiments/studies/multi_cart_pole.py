@@ -18,6 +18,7 @@ from advice.validation import check_choice, check_gammas, check_int
 from envs.multi_cart_pole import MultiCartPoleVectorEnv
 from experiments.config import check_bounds, check_methods
 from experiments.labels import method_labels
+from experiments.resources import Footprint, tiled_learner
 from experiments.store import ResultStore
 from experiments.studies.multi_agent import (
     ADVISED,
@@ -108,6 +109,12 @@ class MultiCartPoleConfig:
     """Steps after which the pole counts as balanced (the paper: 10000)."""
     seed: int = _CART.seed
     """Root seed; run r of agent k uses the seeds of :func:`agent_seeds` in every task."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (tiled_learner(
+            self.n_tilings, self.tiles_per_dim, len(self.tiling), self.hash_size),),
+            agents=self.n_agents, tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_int("n_agents", self.n_agents, low=1)

@@ -19,6 +19,7 @@ from envs.multi_grid import MultiGridVectorEnv
 from experiments.config import check_bounds, check_methods
 from experiments.labels import method_labels
 from experiments.parallel import run_tasks
+from experiments.resources import Footprint, grid_learner
 from experiments.store import ResultStore
 from experiments.studies.figure_1a import GridFigureConfig, grid_advisors
 from experiments.studies.multi_agent import (
@@ -88,6 +89,11 @@ class MultiGridConfig:
     """Pay the goal reward to every agent when the last arrives, instead of to each on arrival."""
     seed: int = _GRID.seed
     """Root seed; run r of agent k uses the seeds of :func:`agent_seeds` in every variant."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (grid_learner(self.size),),
+                         agents=self.n_agents, tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_int("n_agents", self.n_agents, low=1)

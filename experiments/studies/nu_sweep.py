@@ -38,6 +38,7 @@ from envs import GridWorldEnv
 from experiments.config import check_bounds
 from experiments.labels import relabel
 from experiments.plots import plot_learning_curves, save_figure
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -96,6 +97,12 @@ class SparseAdviceConfig:
     """Steps after which an episode is cut off."""
     seed: int = 0
     """Root seed; run i of every ν uses the i-th spawned SeedSequence."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(
+            self.runs, max(self.episodes, self.warmup_episodes + self.measure_episodes),
+            (grid_learner(self.size),))
 
     def __post_init__(self):
         check_int("runs", self.runs, low=2)

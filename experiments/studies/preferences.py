@@ -41,6 +41,7 @@ from envs.cart_pole_plugins import CART_POLE_VARIABLES, cart_pole_tiling
 from experiments.config import check_bounds
 from experiments.labels import relabel
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -127,6 +128,13 @@ class PreferenceConfig:
     """Cart-pole: tiled variables (x too, so that the centring advice can be represented)."""
     seed: int = 0
     """Root seed; run i of every variant uses the i-th spawned SeedSequence."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, max(self.grid_episodes, self.cp_episodes),
+                         (grid_learner(self.grid_size),),
+                         advisors=max(1, len(self.grid_signals), len(self.cp_signals)),
+                         tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_int("runs", self.runs, low=2)

@@ -32,6 +32,7 @@ from experiments.config import check_bounds, check_methods, check_plugin, plugin
 from experiments.labels import method_labels, relabel
 from experiments.parallel import run_tasks
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint, tiled_learner
 from experiments.statistics import PAPER_WINDOWS, paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -142,6 +143,12 @@ class CartPoleConfig:
     list's items joined by ";"), for any registered method."""
     combination: str = "sum"
     """How a variant's advisors combine: any registered combination rule (advice.combinations)."""
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (tiled_learner(
+            self.n_tilings, self.tiles_per_dim, len(self.tiling), self.hash_size),),
+            tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_int("runs", self.runs, low=1)
