@@ -16,9 +16,7 @@ own summary (``summary.md``) is its report's (:mod:`experiments.studies`).
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
-import typing
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +32,8 @@ from experiments.aggregates import (
     run_scores,
     window_spec,
 )
-from experiments.config import from_dict, parse_value
-from experiments.grids import SWEPT_SUFFIX, grid_points, make_grid, point_columns, point_config
+from experiments.config import from_dict
+from experiments.grids import SWEPT_SUFFIX
 from experiments.labels import method_label, relabel
 from experiments.latex import latex_text, to_latex
 from experiments.plots import (
@@ -47,7 +45,8 @@ from experiments.plots import (
     plot_points,
     plot_profiles,
 )
-from experiments.results import result_spec, spec_of_experiment
+from experiments.points import paired_points, point_kind
+from experiments.results import STEP_MEASURES, result_spec, spec_of_experiment
 from experiments.statistics import check_fraction, holm, paired_tests, summary_table
 from experiments.store import atomic_write_text, load_results
 from experiments.tables import format_mean_se, team_frame, to_markdown
@@ -86,21 +85,6 @@ def _fmt(value) -> str:
 
 def _label(groups, key) -> str:
     return ", ".join(f"{c}={_fmt(v)}" for c, v in zip(groups, key, strict=True))
-
-
-def _sweep_grid(manifest: dict, path) -> list:
-    """A sweep manifest's grid as ``[[field, values], ...]``; ValueError if it has none."""
-    config = manifest.get("config")
-    grid = config.get("grid") if isinstance(config, dict) else None
-    if (not isinstance(grid, list) or not grid or not isinstance(config.get("base"), dict)
-            or not all(isinstance(g, list) and len(g) == 2 and isinstance(g[0], str)
-                       and isinstance(g[1], list) for g in grid)):
-        raise ValueError(
-            f"{Path(path) / 'manifest.json'} says experiment 'sweep' but its config has no "
-            "grid of [field, values] pairs and base configuration, so its points cannot be "
-            "told apart; re-run the sweep into a new directory"
-        )
-    return grid
 
 
 def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "raise",
@@ -160,12 +144,9 @@ def prepare_results(path: str | Path, value: str = "steps", on_invalid: str = "r
         raise ValueError(f"value: {value!r} is not a measure of these records; known: {numeric}")
     conditions = [c for c in frame.columns
                   if not _is_measure(frame, c) and c not in NOT_CONDITIONS and c != value]
-    if manifest.get("experiment") == "sweep":
-        fields = [f for f, _ in _sweep_grid(manifest, path)]
-        groups = point_columns(frame.columns, fields)
-    elif manifest.get("experiment") == "tune":  # a study's trials are its points
-        fields = list(dict.fromkeys(f for p in manifest["config"]["space"] for f in p["fields"]))
-        groups = ["trial", *point_columns(frame.columns, fields)]  # trials may share values
+    kind = point_kind(manifest.get("experiment"))
+    if kind is not None:  # a sweep's points, a tuning study's trials
+        groups = kind.groups(frame.columns, manifest.get("config"), path)
     else:
         groups = [c for c in conditions if c != "variant"]
     inner = [c for c in conditions if c not in groups and c != "variant"]
@@ -226,11 +207,12 @@ def variant_labels(manifest: dict, frame: pd.DataFrame | None = None) -> dict[st
     """
     experiment = manifest.get("experiment")
     config = manifest.get("config") or {}
+    kind = point_kind(experiment)
     try:
-        if experiment in ("sweep", "tune"):
-            spec = result_spec(config.get("result"))
+        if kind is not None:
+            spec = result_spec(kind.result(config))
             base = from_dict(spec.config, config["base"])
-            configs = _point_configs(experiment, spec, base, config, frame)
+            configs = kind.configs(spec, base, config, frame)
         else:
             spec = spec_of_experiment(experiment)
             if spec is None:
@@ -245,30 +227,15 @@ def variant_labels(manifest: dict, frame: pd.DataFrame | None = None) -> dict[st
     return {v: next(iter(ls)) if len(ls) == 1 else method_label(v) for v, ls in seen.items()}
 
 
-def _point_configs(experiment: str, spec, base, config: dict, frame) -> list:
-    """The configs of a sweep's points (from its grid) or a tuning study's trials (``frame``)."""
-    if experiment == "sweep":
-        grid = make_grid(spec.config, [(f, vs) for f, vs in config["grid"]], spec.name)
-        return [point_config(base, point) for point in grid_points(grid)] or [base]
-    fields = list(dict.fromkeys(f for p in config.get("space", ()) for f in p["fields"]))
-    if frame is None or not fields:
-        return [base]
-    columns = point_columns(frame.columns, fields)
-    if not set(columns) <= set(frame.columns):
-        return [base]
-    hints = typing.get_type_hints(spec.config)
-    configs = [base]
-    for row in frame[columns].drop_duplicates().itertuples(index=False, name=None):
-        values = {}
-        for f, v in zip(fields, row, strict=True):
-            v = v.item() if hasattr(v, "item") else v
-            values[f] = parse_value(f, hints[f], v, items="+") if isinstance(v, str) and \
-                hints[f] is not str else v
-        try:
-            configs.append(dataclasses.replace(base, **values))
-        except (ValueError, TypeError):
-            continue
-    return configs
+def _title(manifest: dict) -> str:
+    """The name reports and figures give a directory: its kind's, its result's, else its
+    manifest's ``experiment``."""
+    experiment = manifest.get("experiment")
+    kind = point_kind(experiment)
+    if kind is not None:
+        return kind.title(manifest.get("config") or {})
+    spec = spec_of_experiment(experiment)
+    return spec.title if spec is not None and spec.title else str(experiment or "result")
 
 
 def _is_measure(frame: pd.DataFrame, column) -> bool:
@@ -351,12 +318,13 @@ def default_better(manifest: dict, value: str = "steps") -> str:
     sweep or a tuning study takes its result's direction.
     """
     name = manifest.get("experiment")
-    if name in ("sweep", "tune"):
-        name = (manifest.get("config") or {}).get("result")
-    if value in ("steps", "team_steps"):
-        spec = spec_of_experiment(name)
-        return "higher" if spec is not None and spec.longer_is_better else "lower"
-    return "higher"
+    kind = point_kind(name)
+    if kind is not None:
+        name = kind.result(manifest.get("config") or {})
+    spec = spec_of_experiment(name)
+    if spec is None:
+        return "higher" if value not in STEP_MEASURES else "lower"
+    return spec.better(value)
 
 
 _WINDOW_WORDS = {"overall": "all episodes", "final": "the last 10% of the episodes"}
@@ -561,24 +529,13 @@ def report_results(
     check_score(frame, groups, score)
     out = output_directory(path if out is None else out)
     config = manifest.get("config") or {}
-    experiment = manifest.get("experiment") or "result"
+    kind = point_kind(manifest.get("experiment"))
     parts = []
-    if experiment == "sweep":
-        fields = [f for f, _ in _sweep_grid(manifest, path)]
-        parts += [f"# Sweep of {config['result']} over {', '.join(fields)}: {value} per episode",
-                  ""]
-        parts += ["Grid: " + "; ".join(
-            f"{f} = {', '.join(map(_fmt_grid, vs))}" for f, vs in config["grid"]), ""]
-        parts += ["Base configuration: " + ", ".join(
-            f"{k} = {v}" for k, v in config["base"].items()), ""]
-        paired = not {"seed", "runs"} & set(fields)
-    elif experiment == "tune":
-        names = [p["name"] for p in config["space"]]
-        parts += [f"# Tuning study of {config['result']} over {', '.join(names)}: {value} per "
-                  "episode, per trial", ""]
-        paired = not {"seed", "runs"} & {c.removesuffix(SWEPT_SUFFIX) for c in groups}
+    if kind is not None:
+        parts += kind.heading(config, value, path)
+        paired = paired_points(kind.fields(config, path))
     else:
-        parts += [f"# {experiment}: {value} per episode", ""]
+        parts += [f"# {_title(manifest)}: {value} per episode", ""]
         parts += ["Configuration: " + ", ".join(f"{k} = {v}" for k, v in config.items()), ""]
         paired = True
     tables = []
@@ -619,8 +576,7 @@ def report_results(
         latex += [f"% {latex_text(table_names[name])}", to_latex(shown_table, index=False)]
     within = tests[tests.comparison == "variants"]
     across = tests[tests.comparison == "points"]
-    what = {"sweep": "point", "tune": "trial"}.get(experiment,
-                                                 "condition" if groups else "directory")
+    what = kind.item if kind is not None else ("condition" if groups else "directory")
     if len(within):
         head = (f"Paired t-tests between the variants of each {what} (per-run sums of {value})")
         parts += [f"## {head}", "", to_markdown(_shown_tests(within), index=False), ""]
@@ -677,14 +633,6 @@ def reference_variant(frame: pd.DataFrame, manifest: dict) -> str:
     return str(counts.index[0]) if len(counts) else shown[0]
 
 
-def _fmt_grid(value) -> str:
-    if isinstance(value, list):
-        return "+".join(map(_fmt_grid, value))
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    return _fmt(value)
-
-
 def plot_results(
     path: str | Path, out: str | Path | None = None, value: str = "steps", logy: bool = False,
     score: str = "overall", better: str | None = None, reps: int = 2000, seed: int = 0,
@@ -722,12 +670,8 @@ def plot_results(
     frame, groups, manifest = prepare_results(path, value, on_invalid, variants)
     check_score(frame, groups, score)
     out = output_directory(path if out is None else out)
-    config = manifest.get("config") or {}
-    experiment = manifest.get("experiment")
     level = f"{confidence:.0%}" if round(confidence * 100, 6).is_integer() else f"{confidence:g}"
-    name = ({"sweep": f"Sweep of {config.get('result')}",
-             "tune": f"Tuning of {config.get('result')}"}.get(experiment)
-            or str(experiment or "result"))
+    name = _title(manifest)
     keys = [k for k, _ in _items(frame, groups)]
     curves = frame
     if len(keys) > 1:

@@ -42,6 +42,7 @@ from experiments.studies import (
 __all__ = [
     "MOVED_RUNNERS",
     "RESULTS",
+    "STEP_MEASURES",
     "ResultSpec",
     "load_target",
     "register_result",
@@ -75,6 +76,14 @@ class ResultSpec:
             ``advice report`` runs and Holm-adjusts over; None: every pair of variants.
         experiment: The name its records are stored under (a manifest's ``experiment``), if
             not ``name``.
+        comparison_groups: ``comparison_groups(config, frame) -> [(name, rows), ...]``: the
+            groups of the records a tuning margin compares within (Table 1's two columns);
+            None: the records' conditions (such as γ).
+        title: How reports and figures name the result's directories (default: its
+            ``experiment``).
+
+    A result's memory estimate is its config's own (``config.footprint()``,
+    :func:`experiments.resources.estimate_memory`): the store, which checks it, sees the config.
     """
 
     name: str
@@ -87,6 +96,8 @@ class ResultSpec:
     longer_is_better: bool = False
     experiment: str | None = None
     comparisons: Callable[[Any, Sequence[str]], list[tuple[str, str]]] | None = None
+    comparison_groups: Callable[[Any, Any], list[tuple[str, Any]]] | None = None
+    title: str | None = None
 
     @property
     def target(self) -> str:
@@ -116,10 +127,24 @@ class ResultSpec:
         """Whether the runner takes ``parameter`` (``workers``, ``backend``)."""
         return parameter in inspect.signature(self.runner).parameters
 
+    def better(self, value: str = "steps") -> str:
+        """Which scores of ``value`` are better, ``"higher"`` or ``"lower"``: returns higher;
+        steps (:data:`STEP_MEASURES`) higher where episodes are to be long
+        (:attr:`longer_is_better`), else lower."""
+        return "higher" if value not in STEP_MEASURES or self.longer_is_better else "lower"
+
+    def direction(self, value: str = "steps") -> str:
+        """The default direction of a tuning objective on ``value``: ``"maximize"`` or
+        ``"minimize"`` (:meth:`better`)."""
+        return "maximize" if self.better(value) == "higher" else "minimize"
+
     def variant_labels(self, config) -> dict[str, str]:
         """``{id: label}`` of the variants of ``config`` (empty without :attr:`labels`)."""
         return dict(self.labels(config)) if self.labels is not None else {}
 
+
+#: Measures counted in steps: better lower unless :attr:`ResultSpec.longer_is_better`.
+STEP_MEASURES = ("steps", "team_steps")
 
 #: The results, by name.
 RESULTS: dict[str, ResultSpec] = {}
@@ -238,7 +263,8 @@ def _spec(name, config, toml, runner, report, labels, **kwargs) -> None:
 _spec("figure-1a", figure_1a.GridFigureConfig, "figure-1a.toml", figure_1a.run_figure_1a,
       figure_1a.report_figure_1a, figure_1a.labels)
 _spec("table-1", table_1.CartPoleConfig, "table-1.toml", table_1.run_table_1,
-      table_1.report_table_1, table_1.labels, longer_is_better=True)
+      table_1.report_table_1, table_1.labels, longer_is_better=True,
+      comparison_groups=table_1.comparison_groups)
 _spec("gamma-sweep", table_1.CartPoleConfig, "table-1.toml", gamma_sweep.run_gamma_sweep,
       gamma_sweep.report_gamma_sweep, table_1.labels, longer_is_better=True)
 _spec("sensitivity", table_1.CartPoleConfig, "table-1.toml", sensitivity.run_sensitivity, None,

@@ -40,6 +40,7 @@ from experiments.grids import (
     point_name,
     with_point,
 )
+from experiments.points import SWEEP
 from experiments.results import MOVED_RUNNERS, result_spec, run_result
 
 __all__ = ["SweepConfig", "clean_scratch", "collect_records", "run_point", "run_sweep"]
@@ -220,7 +221,7 @@ def run_sweep(
               backend=backend, address=address)
     out = Path(out or f"results/sweep-{result}")
     names = {point: point_name(i, point) for i, point in enumerate(points)}
-    store = ResultStore(out, sweep, experiment="sweep", tasks=[names[p] for p in points],
+    store = ResultStore(out, sweep, experiment=SWEEP.experiment, tasks=[names[p] for p in points],
                         renamed=MOVED_RUNNERS)
     missing = [p for p in points if not store.has(names[p])]
     run_tasks(run_point, sweep, missing, lambda key, frame: store.save(names[key], frame),

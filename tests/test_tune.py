@@ -90,9 +90,9 @@ def test_space_parses_ranges_logs_choices_ties_and_tuple_items():
     assert by["integrator"].choices == ("euler", "semi-implicit")
     assert [by[f"best_gammas[{i}]"].item for i in (0, 1)] == [0, 1]
     assert by["beta,c"].fields == ("beta", "c")
-    from experiments.tune import _point
+    from experiments.tune import trial_point
 
-    point = dict(_point(CartPoleConfig, base, space, {
+    point = dict(trial_point(CartPoleConfig, base, space, {
         "alpha": 0.1, "n_tilings": 8, "integrator": "euler", "divide_by_tilings": "false",
         "best_gammas[0]": 0.5, "best_gammas[1]": 0.95, "beta,c": 0.2, "tiling": "x+xi"}))
     assert point == {"alpha": 0.1, "n_tilings": 8, "integrator": "euler",
@@ -101,12 +101,12 @@ def test_space_parses_ranges_logs_choices_ties_and_tuple_items():
 
 
 def test_the_tiled_ranges_are_searched_through_their_scale():
-    from experiments.tune import _point
+    from experiments.tune import trial_point
 
     base = CartPoleConfig()
     (param,) = parse_space(CartPoleConfig, ["tile_range_scale=0.5:2:log"], base)
     assert (param.kind, param.fields, param.log) == ("float", ("tile_range_scale",), True)
-    point = _point(CartPoleConfig, base, (param,), {"tile_range_scale": 0.5})
+    point = trial_point(CartPoleConfig, base, (param,), {"tile_range_scale": 0.5})
     config = dataclasses.replace(base, **dict(point))
     assert config.ranges()["xi_dot"] == (-1.5, 1.5)
     with pytest.raises(ValueError, match="tile_ranges takes no range"):
@@ -234,7 +234,7 @@ def test_every_trial_is_the_sweeps_point_as_a_record(tmp_path, fake):
 def test_a_study_written_before_its_runner_moved_resumes(tmp_path, fake, monkeypatch):
     import json
 
-    tune_module = sys.modules["experiments.tune"]  # the package's ``tune`` is the function
+    tune_module = sys.modules["experiments.tune.study"]  # the module that opens the store
     out = tmp_path / "t"
     tune("fake", trials=2, out=out, **ARGS)
     before = _finished(out)

@@ -44,6 +44,7 @@ __all__ = [
     "cart_pole_advisors",
     "cart_pole_agent",
     "cart_pole_features",
+    "comparison_groups",
     "column_tasks",
     "labels",
     "report_table_1",
@@ -313,6 +314,19 @@ def column_tasks(config: CartPoleConfig) -> dict[str, list[tuple[str, float]]]:
         "best γ": list(zip(config.variants, config.best_gammas, strict=True)),
         f"γ = {config.base_gamma:g}": [(v, config.base_gamma) for v in config.variants],
     }
+
+
+def comparison_groups(config: CartPoleConfig,
+                      frame: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """Table 1's two columns as groups of ``frame``'s rows (each variant at the column's γ),
+    which a tuning margin compares within."""
+    out = []
+    for column, tasks in column_tasks(config).items():
+        keep = np.zeros(len(frame), dtype=bool)
+        for v, g in tasks:
+            keep |= ((frame["variant"] == v) & np.isclose(frame["gamma"], g)).to_numpy()
+        out.append((column, frame[keep]))
+    return out
 
 
 def _tasks(config: CartPoleConfig) -> list[tuple[str, float]]:
