@@ -13,7 +13,60 @@ from advice.signals import AdviceSignal, signals
 from advice.validation import check_int, check_number
 from advice.weights import Weight, as_weight
 
-__all__ = ["Advisor", "variant_advisors"]
+__all__ = [
+    "ADVISOR_PARAMETERS", "Advisor", "ParameterRange", "check_advisor_parameter",
+    "variant_advisors",
+]
+
+
+@dataclass(frozen=True)
+class ParameterRange:
+    """The values an advisor parameter allows: a finite number in ``[low, high]`` (``low``
+    excluded if ``low_open``; None: unbounded), or an integer from ``low`` if ``integer``."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    integer: bool = False
+
+    def check(self, name: str, value) -> float | int:
+        """``value`` as a float (an int if :attr:`integer`); ValueError naming ``name``, the
+        value and the range."""
+        if self.integer:
+            return check_int(name, value, low=self.low, high=self.high)
+        return check_number(name, value, self.low, self.high, low_open=self.low_open)
+
+
+#: The numeric parameters of an advisor and their ranges: the one definition that
+#: :class:`Advisor` and every study config holding an advisor's parameter check against.
+ADVISOR_PARAMETERS = {
+    "c": ParameterRange(),
+    "beta": ParameterRange(0.0, 1.0, low_open=True),
+    "nu": ParameterRange(0.0, 1.0),
+    "lam": ParameterRange(0.0, 1.0),
+    "phi_init": ParameterRange(),
+    "xi_episodes": ParameterRange(0, integer=True),
+}
+
+
+def check_advisor_parameter(parameter: str, value, name: str | None = None) -> float | int:
+    """``value`` of the advisor parameter ``parameter`` (a key of :data:`ADVISOR_PARAMETERS`),
+    checked against its range.
+
+    Args:
+        parameter: The advisor's parameter (``"beta"``).
+        value: The value given.
+        name: What the error calls it (a config's field, ``"grid_beta"``); default
+            ``parameter``.
+
+    Raises:
+        ValueError: ``value`` is out of range (the message names ``name``, the value and the
+            range), or ``parameter`` is not an advisor parameter.
+    """
+    if parameter not in ADVISOR_PARAMETERS:
+        raise ValueError(f"{parameter!r} is not an advisor parameter; they are: "
+                         f"{', '.join(ADVISOR_PARAMETERS)}")
+    return ADVISOR_PARAMETERS[parameter].check(parameter if name is None else name, value)
 
 
 @dataclass
@@ -104,8 +157,8 @@ class Advisor:
             )
         for name in _LIVE:
             setattr(self, name, _checked(name, getattr(self, name)))
-        self.phi_init = check_number("phi_init", self.phi_init)
-        self.xi_episodes = check_int("xi_episodes", self.xi_episodes, low=0)
+        self.phi_init = check_advisor_parameter("phi_init", self.phi_init)
+        self.xi_episodes = check_advisor_parameter("xi_episodes", self.xi_episodes)
         m.check(self, 1.0)  # the method's own checks (the agent repeats them with its γ)
         if self.name is None:
             source = (signal_id or self.signal.name) if m.needs_signal else (
@@ -204,14 +257,8 @@ _FIELDS = frozenset(f.name for f in fields(Advisor))
 
 def _checked(name: str, value: Any) -> Any:
     """``value`` of live field ``name``, checked (the errors name the field)."""
-    if name == "c":
-        return check_number("c", value)
-    if name == "beta":
-        return check_number("beta", value, low=0.0, high=1.0, low_open=True)
-    if name == "nu":
-        return check_number("nu", value, low=0.0, high=1.0)
-    if name == "lam":
-        return check_number("lam", value, 0.0, 1.0)
+    if name in ADVISOR_PARAMETERS:
+        return check_advisor_parameter(name, value)
     return as_weight("weight", value)
 
 

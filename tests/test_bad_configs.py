@@ -339,3 +339,29 @@ def test_the_bounds_apply_to_configs_made_in_python_too(cls):
     with pytest.raises(ConfigError, match=rf"^{cls.__name__}: runs must be at most 100000; "
                        "got 100000000000000000000"):
         cls(runs=10**20)
+
+
+def test_an_advisor_parameter_is_checked_against_one_definition(monkeypatch):
+    """Advisor and the study configs check β against the one range of
+    advice.advisor.ADVISOR_PARAMETERS: the same message, and a changed range changes both."""
+    from advice import Advisor
+    from advice.advisor import ADVISOR_PARAMETERS, ParameterRange, check_advisor_parameter
+    from experiments.studies.combining import CombiningConfig
+    from experiments.studies.figure_1a import GridFigureConfig
+    from experiments.studies.table_1 import CartPoleConfig
+
+    message = "beta must be in (0, 1]; got 1.5"
+    for make in (lambda: Advisor("dynamic-pb-vf", signal="grid/right-down-v0", beta=1.5),
+                 lambda: GridFigureConfig(beta=1.5), lambda: CartPoleConfig(beta=1.5)):
+        with pytest.raises(ValueError, match=re.escape(message)):
+            make()
+    with pytest.raises(ValueError, match=re.escape("grid_beta must be in (0, 1]; got 1.5")):
+        CombiningConfig(grid_beta=1.5)
+    with pytest.raises(ValueError, match=re.escape("phi_lambda must be in [0, 1]; got -0.1")):
+        CartPoleConfig(phi_lambda=-0.1)
+    with pytest.raises(ValueError, match="'gamma' is not an advisor parameter; they are: c, "):
+        check_advisor_parameter("gamma", 0.5)
+    monkeypatch.setitem(ADVISOR_PARAMETERS, "beta", ParameterRange(0.0, 2.0, low_open=True))
+    assert Advisor("dynamic-pb-vf", signal="grid/right-down-v0", beta=1.5).beta == 1.5
+    assert GridFigureConfig(beta=1.5).beta == 1.5
+    assert CombiningConfig(grid_beta=1.5).grid_beta == 1.5

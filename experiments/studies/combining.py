@@ -45,6 +45,7 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from advice import Advisor, EnsembleAgent, SarsaAgent, StepSize, Weight, one_hot
+from advice.advisor import check_advisor_parameter
 from advice.ensemble import LEARNING
 from advice.validation import check_choice, check_int, check_names, check_number
 from envs import GridWorldEnv
@@ -207,7 +208,7 @@ class CombiningConfig:
             check_number(f"{p}_gamma", getattr(self, f"{p}_gamma"), 0.0, 1.0)
             check_number(f"{p}_alpha", getattr(self, f"{p}_alpha"), 0.0, 1.0, low_open=True)
             check_number(f"{p}_epsilon", getattr(self, f"{p}_epsilon"), 0.0, 1.0)
-            check_number(f"{p}_beta", getattr(self, f"{p}_beta"), 0.0, 1.0, low_open=True)
+            check_advisor_parameter("beta", getattr(self, f"{p}_beta"), f"{p}_beta")
         check_int("grid_size", self.grid_size, low=2)
         from advice import signals
 

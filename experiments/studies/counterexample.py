@@ -32,6 +32,7 @@ import pandas as pd
 from scipy import stats
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
+from advice.advisor import check_advisor_parameter
 from advice.features import FeatureKernel
 from advice.shaping.dynamic import PIES_XI_FORMS
 from advice.validation import check_choice, check_int, check_names, check_number
@@ -118,8 +119,8 @@ def check_common(config) -> None:
     check_number("epsilon", config.epsilon, 0.0, 1.0)
     check_number("epsilon_final", config.epsilon_final, 0.0, 1.0)
     check_number("alpha", config.alpha, 0.0, 1.0, low_open=True)
-    check_number("beta", config.beta, 0.0, 1.0, low_open=True)
-    check_number("c", config.c)
+    check_advisor_parameter("beta", config.beta)
+    check_advisor_parameter("c", config.c)
     check_int("xi_episodes", config.xi_episodes, low=1)
     check_int("seed", config.seed, low=0)
     object.__setattr__(config, "variants", check_names(

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
-from advice.advisor import variant_advisors
+from advice.advisor import check_advisor_parameter, variant_advisors
 from advice.schedules import EVERY, FORMS
 from advice.validation import check_choice, check_int, check_number
 from envs import GridWorldEnv
@@ -99,9 +99,9 @@ class GridFigureConfig:
         check_number("epsilon", self.epsilon, 0.0, 1.0)
         check_number("alpha", self.alpha, 0.0, 1.0, low_open=True)
         check_number("tau", self.tau, 0.0, 1.0, low_open=True)
-        check_number("beta", self.beta, 0.0, 1.0, low_open=True)
-        check_number("c", self.c)
-        check_number("nu", self.nu, 0.0, 1.0)
+        check_advisor_parameter("beta", self.beta)
+        check_advisor_parameter("c", self.c)
+        check_advisor_parameter("nu", self.nu)
         check_number("static_scale", self.static_scale)
         check_int("xi_episodes", self.xi_episodes, low=1)
         check_int("seed", self.seed, low=0)

@@ -33,6 +33,7 @@ import pandas as pd
 from numba import njit
 
 from advice import Advisor, SarsaAgent, StepSize, mdp, one_hot, signals
+from advice.advisor import check_advisor_parameter
 from advice.validation import check_choice, check_int, check_number
 from envs import GridWorldEnv
 from experiments.config import check_bounds
@@ -110,7 +111,7 @@ class SparseAdviceConfig:
         if not self.nus:
             raise ValueError("nus must give at least one ν in [0, 1]")
         for v in self.nus:
-            check_number("nus", v, 0.0, 1.0)
+            check_advisor_parameter("nu", v, "nus")
         labels = [f"{v:g}" for v in self.nus]  # records and labels name ν this way
         repeated = sorted({x for x in labels if labels.count(x) > 1})
         if repeated:
@@ -124,9 +125,9 @@ class SparseAdviceConfig:
                                  f"grid (0..{self.size - 1}); got {c!r}")
         if not cells:
             raise ValueError("cells must list at least one advised cell")
-        check_number("c", self.c)
+        check_advisor_parameter("c", self.c)
         check_number("gamma", self.gamma, 0.0, 1.0, low_open=True, high_open=True)
-        check_number("beta", self.beta, 0.0, 1.0, low_open=True)
+        check_advisor_parameter("beta", self.beta)
         check_int("warmup_episodes", self.warmup_episodes, low=0)
         check_int("measure_episodes", self.measure_episodes, low=1)
         check_int("episodes", self.episodes, low=1)

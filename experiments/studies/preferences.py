@@ -32,6 +32,7 @@ import pandas as pd
 from scipy import stats
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot, signals
+from advice.advisor import check_advisor_parameter
 from advice.registry import RegistryError
 from advice.signals import SumSignal
 from advice.validation import check_choice, check_int, check_names, check_number
@@ -152,7 +153,7 @@ class PreferenceConfig:
             check_number(f"{p}_gamma", getattr(self, f"{p}_gamma"), 0.0, 1.0)
             check_number(f"{p}_alpha", getattr(self, f"{p}_alpha"), 0.0, 1.0, low_open=True)
             check_number(f"{p}_epsilon", getattr(self, f"{p}_epsilon"), 0.0, 1.0)
-            check_number(f"{p}_beta", getattr(self, f"{p}_beta"), 0.0, 1.0, low_open=True)
+            check_advisor_parameter("beta", getattr(self, f"{p}_beta"), f"{p}_beta")
             n = len(getattr(self, f"{p}_signals"))
             if n < 1:
                 raise ValueError(f"{p}_signals must name at least one signal")
@@ -168,7 +169,7 @@ class PreferenceConfig:
                         f"got {len(getattr(self, name))}"
                     )
             for b in getattr(self, f"{p}_own_betas"):
-                check_number(f"{p}_own_betas", b, 0.0, 1.0, low_open=True)
+                check_advisor_parameter("beta", b, f"{p}_own_betas")
         check_int("grid_size", self.grid_size, low=2)
         check_number("cp_lam", self.cp_lam, 0.0, 1.0)
         for v in self.cp_tiling:

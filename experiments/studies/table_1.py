@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize
-from advice.advisor import variant_advisors
+from advice.advisor import check_advisor_parameter, variant_advisors
 from advice.features import FeatureKernel
 from advice.validation import check_choice, check_gammas, check_int, check_number
 from envs.cart_pole import INTEGRATORS, CartPoleEnv
@@ -166,13 +166,13 @@ class CartPoleConfig:
         object.__setattr__(self, "tiling", tuple(self.tiling))
         check_number("base_gamma", self.base_gamma, 0.0, 1.0)
         check_number("lam", self.lam, 0.0, 1.0)
-        check_number("phi_lambda", self.phi_lambda, 0.0, 1.0)
+        check_advisor_parameter("lam", self.phi_lambda, "phi_lambda")
         check_int("xi_episodes", self.xi_episodes, low=1)
         check_number("epsilon", self.epsilon, 0.0, 1.0)
         check_number("alpha", self.alpha, 0.0, 1.0, low_open=True)
         check_number("tau", self.tau, 0.0, 1.0, low_open=True)
-        check_number("beta", self.beta, 0.0, 1.0, low_open=True)
-        check_number("c", self.c)
+        check_advisor_parameter("beta", self.beta)
+        check_advisor_parameter("c", self.c)
         check_number("static_scale", self.static_scale)
         for v in self.tiling:
             check_choice("tiling", v, CART_POLE_VARIABLES)
