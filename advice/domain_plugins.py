@@ -1,45 +1,31 @@
-"""The paper's domain plugins, registered by id: signals and potentials of the grid world, the
-cart-pole and Behboudian et al.'s counterexample.
+"""The paper's domain plugins (the grid world's, the cart-pole's, Behboudian et al.'s
+counterexample's signals and potentials): where their ids come from.
 
-The generic core (:mod:`advice.signals`, :mod:`advice.potentials`, :mod:`advice.tile_coding`)
-holds no domain: each domain's plugins live beside its environment, in ``envs``
-(:mod:`envs.grid_world_plugins`, :mod:`envs.cart_pole_plugins`,
-:mod:`envs.counterexample_plugins`), where they take the action numbers and the state layout
-from the environment itself. This table registers them under their ids with lazy entry points
-(``"module:Class"``, imported when an id is first made), as Gymnasium registers its built-in
-environments; so ``import advice`` imports no environment, and the ids are known to
-``advice list`` and every registry lookup as before. Other packages' plugins come through the
-entry-point groups instead (:mod:`advice.registry`).
+The generic core holds no domain and names no environment. Each domain's plugins live beside
+its environment, in the distribution's ``envs`` package, where they take the action numbers
+and the state layout from the environment itself; the distribution declares them as entry
+points of the registries' groups (``potential_advice.signals``, ``potential_advice.potentials``
+in its ``pyproject.toml``), exactly as another package declares its plugins
+(:mod:`advice.registry`). So ``import advice`` imports no environment, and an id is loaded when
+it is first made, as Gymnasium loads its built-in environments.
 """
 
 from __future__ import annotations
 
-from advice.potentials import potentials
-from advice.signals import signals
+from importlib import metadata
 
-__all__ = ["DOMAIN_POTENTIALS", "DOMAIN_SIGNALS"]
+__all__ = ["DISTRIBUTION", "declared"]
 
-#: Signal id -> entry point.
-DOMAIN_SIGNALS = {
-    "grid/right-down-v0": "envs.grid_world_plugins:GridRightDown",
-    "grid/left-up-v0": "envs.grid_world_plugins:GridLeftUp",
-    "grid/right-v0": "envs.grid_world_plugins:GridRight",
-    "grid/down-v0": "envs.grid_world_plugins:GridDown",
-    "grid/moves-v0": "envs.grid_world_plugins:GridMoves",
-    "grid/cells-v0": "envs.grid_world_plugins:GridCells",
-    "cart-pole/lean-v0": "envs.cart_pole_plugins:CartPoleLean",
-    "cart-pole/centre-v0": "envs.cart_pole_plugins:CartPoleCentre",
-    "counterexample/bad-v0": "envs.counterexample_plugins:CounterexampleBad",
-    "counterexample/good-v0": "envs.counterexample_plugins:CounterexampleGood",
-}
-#: Potential id -> entry point.
-DOMAIN_POTENTIALS = {
-    "grid/x-plus-y-v0": "envs.grid_world_plugins:GridManhattanProgress",
-    "cart-pole/angle-squared-v0": "envs.cart_pole_plugins:CartPoleAngleSquared",
-}
+#: The distribution whose entry points bring the paper's domains.
+DISTRIBUTION = "potential-advice"
 
-for _id, _target in DOMAIN_SIGNALS.items():
-    signals.register(_id, _target)
-for _id, _target in DOMAIN_POTENTIALS.items():
-    potentials.register(_id, _target)
-del _id, _target
+
+def declared(group: str) -> dict[str, str]:
+    """The ids and entry points (``"module:attr"``) :data:`DISTRIBUTION` declares in ``group``.
+
+    Raises:
+        metadata.PackageNotFoundError: The distribution is not installed (run
+            ``pip install -e .`` in the source tree, so that its entry points are known).
+    """
+    eps = metadata.distribution(DISTRIBUTION).entry_points
+    return {ep.name: ep.value for ep in eps if ep.group == group}

@@ -3,8 +3,8 @@
 
 They live beside :mod:`envs.cart_pole`, whose actions (``PUSH_LEFT``, ``PUSH_RIGHT``) and
 state layout (``X``, ``XI``, ...: x, ẋ, ξ, ξ̇) they read, and the signals and the potential
-are registered by id in :mod:`advice.domain_plugins` (this module is imported when one of
-them is first made):
+are registered by id through the entry points the distribution declares (``pyproject.toml``;
+:mod:`advice.domain_plugins`): this module is imported when one of them is first made:
 
 * ``cart-pole/lean-v0``: the paper's advice, push the way the pole leans;
 * ``cart-pole/centre-v0``: push towards the track's centre (the preference study's second

@@ -1,6 +1,6 @@
 """The advice of Behboudian et al.'s (2020) counterexample (:mod:`envs.counterexample`), as
-signal plugins: ``counterexample/bad-v0`` and ``counterexample/good-v0`` (registered by
-:mod:`advice.domain_plugins`, loaded on first use).
+signal plugins: ``counterexample/bad-v0`` and ``counterexample/good-v0`` (entry points the
+distribution declares, :mod:`advice.domain_plugins`; loaded on first use).
 
 R†(s, a, s') = 1 on a listed set of transitions between cells, 0 on every other. A transition
 is identified by its cells, (state, next_state): the action is implied by them (each listed

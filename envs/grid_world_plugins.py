@@ -2,8 +2,9 @@
 
 They live beside :mod:`envs.grid_world`, whose actions (``UP``, ``RIGHT``, ``DOWN``, ``LEFT``)
 and observations (``(x, y)``, column then row, ``(0, 0)`` the top-left start) they speak
-about, and are registered by id in :mod:`advice.domain_plugins` (each module is imported when
-one of its ids is first made):
+about, and are registered by id through the entry points the distribution declares
+(``pyproject.toml``; :mod:`advice.domain_plugins`), each module imported when one of its ids
+is first made:
 
 * ``grid/right-down-v0``: the paper's advice, R†(s, right) = R†(s, down) = 1;
 * ``grid/left-up-v0``: its mirror, bad advice for the invariance study;

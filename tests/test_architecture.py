@@ -1,5 +1,7 @@
 """The layers hold: no import circle anywhere, no private name used across modules, the
-paper's domains out of the generic core, every module on the map of docs/architecture.md.
+paper's domains out of the generic core (which names no ``envs`` module or class), no study
+named by the generic experiment modules, no module of ``experiments`` over 500 lines, every
+module on the map of docs/architecture.md.
 
 The import graph is read from the source (every ``import`` and ``from ... import`` of every
 module of ``advice``, ``envs`` and ``experiments``, at module level and inside functions
@@ -162,12 +164,11 @@ def test_the_layers_point_down():
 
 def test_the_generic_core_holds_no_domain():
     """The paper's domains' plugins live beside their environments; the core's modules name
-    no grid or cart-pole signal, potential or tiling in code (the registration table of
-    advice.domain_plugins names their entry points)."""
+    no grid or cart-pole signal, potential or tiling in code."""
     domain = re.compile(r"cart_pole|CART_POLE|right_down|left_up|lean|manhattan|"
                         r"angle_squared|^Grid|^CartPole|^Counterexample")
     for module, path in MODULES.items():
-        if module.startswith("advice") and module != "advice.domain_plugins":
+        if module.startswith("advice"):
             names = set()
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
                 if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
@@ -179,13 +180,78 @@ def test_the_generic_core_holds_no_domain():
             assert not [n for n in names if domain.search(n)], module
 
 
+def _docstrings(tree) -> set[int]:
+    """The ids of the docstring nodes of a module, its classes and functions."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                out.add(id(body[0].value))
+    return out
+
+
+def _envs_names() -> set[str]:
+    """The modules of ``envs`` and every class they define at top level."""
+    names = {m for m in MODULES if m.startswith("envs")}
+    for module, path in MODULES.items():
+        if module.startswith("envs"):
+            for node in ast.parse(path.read_text(encoding="utf-8")).body:
+                if isinstance(node, ast.ClassDef):
+                    names.add(node.name)
+    return names
+
+
+def _envs_mentions(module: str, source: str, names: set[str]) -> list[str]:
+    """Where ``source`` imports ``envs`` or holds a string (not a docstring) naming an envs
+    module (``envs``, ``envs.x``, anything under it) or class
+    (``"envs.grid_world_plugins:GridRightDown"`` names both)."""
+    tree = ast.parse(source)
+    docs = _docstrings(tree)
+    words = re.compile(r"[A-Za-z_][A-Za-z0-9_.]*")
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [f"{module}:{node.lineno} imports {a.name}" for a in node.names
+                      if a.name.split(".")[0] == "envs"]
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "envs":
+            found.append(f"{module}:{node.lineno} imports from {node.module}")
+        elif (isinstance(node, ast.Constant) and isinstance(node.value, str)
+              and id(node) not in docs):
+            for word in words.findall(node.value):
+                if word in names or word.split(".")[0] == "envs":
+                    found.append(f"{module}:{node.lineno} names {word!r} in {node.value!r}")
+    return found
+
+
+def test_the_core_names_no_envs_module_or_class():
+    """No module of ``advice`` imports ``envs`` or names one of its modules or classes in a
+    string (an entry point ``"envs.x:Class"``, say); docstrings may say where
+    the domains live. The paper's domains reach the registries through the entry points the
+    distribution declares (``pyproject.toml``), as any package's plugins do."""
+    names = _envs_names()
+    assert {"envs.grid_world_plugins", "GridRightDown", "CartPoleLean"} <= names
+    found = []
+    for module, path in MODULES.items():
+        if module.startswith("advice"):
+            found += _envs_mentions(module, path.read_text(encoding="utf-8"), names)
+    assert not found, "the core names envs: " + "; ".join(found)
+    # The check can fail: the registration table the core held before, an import.
+    old = 'DOMAIN_SIGNALS = {"grid/right-down-v0": "envs.grid_world_plugins:GridRightDown"}\n'
+    assert _envs_mentions("m", old, names) and _envs_mentions("m", "import envs\n", names)
+    assert _envs_mentions("m", 'x = "GridWorldEnv"\n', names)
+    assert not _envs_mentions("m", '"""Plugins live in ``envs``."""\nx = "grid"\n', names)
+
+
 def test_the_domain_plugins_are_registered_by_their_ids():
     from advice import potentials, signals
-    from advice.domain_plugins import DOMAIN_POTENTIALS, DOMAIN_SIGNALS
+    from advice.domain_plugins import declared
     from envs.cart_pole_plugins import CartPoleLean
     from envs.grid_world_plugins import GridManhattanProgress, GridRightDown
 
-    for registry, table in ((signals, DOMAIN_SIGNALS), (potentials, DOMAIN_POTENTIALS)):
+    tables = [(signals, declared(signals.group)), (potentials, declared(potentials.group))]
+    assert len(tables[0][1]) >= 10 and len(tables[1][1]) >= 2
+    for registry, table in tables:
         for id, target in table.items():
             assert id in registry.ids()
             assert registry.spec(id).load() is not None, target
@@ -227,3 +293,105 @@ def test_the_entry_point_is_importable(name):
     from experiments.results import load_target
 
     assert callable(load_target(name))
+
+
+# ----------------------------------------------------------------------------- studies
+
+
+def _study_names() -> set[str]:
+    """What names a study: every registered result's name (``table-1``), every study module's
+    name (``table_1``) and every kind of directory of another result's points (``sweep``,
+    ``tune``: :data:`experiments.points.KINDS`)."""
+    from experiments.points import KINDS
+    from experiments.results import RESULTS
+
+    modules = {m.rpartition(".")[2] for m in MODULES if m.startswith("experiments.studies.")}
+    return set(RESULTS) | modules | set(KINDS)
+
+
+#: The one table whose keys may equal a study's name and name no study: the lazy public
+#: names of ``experiments`` (its key ``"tune"`` is the function ``experiments.tune.tune``).
+PUBLIC_NAME_TABLES = {("experiments", "_EXPORTS")}
+
+
+def _branch_keys(module: str, source: str, names: set[str]) -> list[str]:
+    """Where ``source`` uses a study's name as a branch key: a string constant equal to one of
+    ``names`` compared (``==``, ``!=``, ``in``, also inside a tuple, list or set compared
+    with), a key of a dict literal, a subscript, the key of ``.get``/``.pop``/``.setdefault``,
+    or a ``match`` case. Naming it otherwise (registering it, a store's ``experiment=``, a
+    command's name, a message) is not branching on it."""
+    tree = ast.parse(source)
+    skip = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Dict):
+            for target in node.targets:
+                if isinstance(target, ast.Name) and (module, target.id) in PUBLIC_NAME_TABLES:
+                    skip.update(id(k) for k in node.value.keys)
+    found = []
+    for node in ast.walk(tree):
+        keys = []
+        if isinstance(node, ast.Compare):
+            for side in (node.left, *node.comparators):
+                keys += list(side.elts) if isinstance(side, (ast.Tuple, ast.List, ast.Set)) \
+                    else [side]
+        elif isinstance(node, ast.Dict):
+            keys += [k for k in node.keys if k is not None]
+        elif isinstance(node, ast.Subscript):
+            keys.append(node.slice)
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
+              and node.func.attr in ("get", "pop", "setdefault") and node.args):
+            keys.append(node.args[0])
+        elif isinstance(node, ast.MatchValue):
+            keys.append(node.value)
+        for key in keys:
+            if (isinstance(key, ast.Constant) and isinstance(key.value, str)
+                    and key.value in names and id(key) not in skip):
+                found.append(f"{module}:{key.lineno} branches on {key.value!r}")
+    return found
+
+
+def test_no_study_is_named_outside_the_studies():
+    """The generic modules of ``experiments`` (all but ``experiments.studies.*``) branch on no
+    study's name (see :func:`_branch_keys`): what is particular to a study is a hook of its
+    ``ResultSpec`` or a method of its config, defined in its module."""
+    names = _study_names()
+    assert {"table-1", "table_1", "figure-1a", "sweep", "tune"} <= names
+    found = []
+    for module, path in MODULES.items():
+        if module.startswith("experiments") and not module.startswith("experiments.studies."):
+            found += _branch_keys(module, path.read_text(encoding="utf-8"), names)
+    assert not found, "study names used as branch keys: " + "; ".join(found)
+    # The check can fail: what the tuning and the reports held before.
+    for before in ('if result == "table-1":\n    pass\n',
+                   'if name in ("sweep", "tune"):\n    pass\n',
+                   'what = {"sweep": "point", "tune": "trial"}.get(experiment)\n',
+                   'x = manifest["table_1"]\n'):
+        assert _branch_keys("m", before, names), before
+    assert not _branch_keys("m", 'store(experiment="table-1")\n', names)
+    assert _branch_keys("m", '_EXPORTS = {"tune": "experiments.tune"}\n', names)
+
+
+#: Modules of ``experiments`` over :data:`MAX_LINES` lines, not yet split (each one to go).
+LONG_MODULES_TO_SPLIT = {
+    "experiments.benchmarks.reference",
+    "experiments.benchmarks.timing",
+    "experiments.cli",
+    "experiments.plots",
+    "experiments.report",
+    "experiments.store",
+    "experiments.studies.combining",
+}
+#: The most lines a module may have.
+MAX_LINES = 500
+
+
+def test_no_module_of_experiments_is_over_500_lines():
+    """Every module of ``experiments`` has at most :data:`MAX_LINES` lines, but those of
+    :data:`LONG_MODULES_TO_SPLIT` (which must hold only modules still over it). The core
+    (``advice``) is not checked yet: it is being restructured."""
+    lines = {m: len(p.read_text(encoding="utf-8").splitlines()) for m, p in MODULES.items()
+             if m.startswith("experiments")}
+    long = {m for m, n in lines.items() if n > MAX_LINES}
+    assert not long - LONG_MODULES_TO_SPLIT, {m: lines[m] for m in long - LONG_MODULES_TO_SPLIT}
+    assert not LONG_MODULES_TO_SPLIT - long, (
+        f"split already (remove from LONG_MODULES_TO_SPLIT): {LONG_MODULES_TO_SPLIT - long}")
