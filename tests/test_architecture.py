@@ -377,7 +377,6 @@ LONG_MODULES_TO_SPLIT = {
     "experiments.benchmarks.timing",
     "experiments.cli",
     "experiments.plots",
-    "experiments.report",
     "experiments.store",
     "experiments.studies.combining",
 }

@@ -192,19 +192,19 @@ def test_a_sweep_of_the_scale_labels_static_pb_by_its_method_alone(tmp_path, cap
 
 
 def test_plot_takes_the_smoothing_window_the_confidence_and_the_format(tmp_path, monkeypatch):
-    from experiments import report
+    from experiments import figures
 
     store = ResultStore(tmp_path, GridFigureConfig(runs=4, episodes=5), experiment="figure-1a")
     for part in _frame(["base", "static-pb"]):
         store.save(part.variant[0], part)
     seen = {}
-    real = report.plot_learning_curves
+    real = figures.plot_learning_curves
 
     def spy(frame, **kwargs):
         seen.update(smooth=kwargs["smooth"], confidence=kwargs["confidence"])
         return real(frame, **kwargs)
 
-    monkeypatch.setattr(report, "plot_learning_curves", spy)
+    monkeypatch.setattr(figures, "plot_learning_curves", spy)
     assert main(["plot", str(tmp_path), "--smooth", "3", "--confidence", "0.9", "--format",
                  "pdf", "--reps", "200"]) == 0
     assert seen == {"smooth": 3, "confidence": 0.9}
