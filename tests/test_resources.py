@@ -75,3 +75,33 @@ def test_good_environment_variables_pass(monkeypatch):
         monkeypatch.setenv(name, value)
     check_environment()
     assert memory_limit()[0] == int(2.5 * 2**30)
+
+
+def test_the_estimate_is_the_configs_own_footprint():
+    """The estimate reads a config's footprint(), no study's fields; a config without one
+    needs nothing known."""
+    from dataclasses import dataclass
+
+    from experiments.resources import Footprint, grid_learner, tiled_learner
+
+    @dataclass(frozen=True)
+    class Own:
+        size: int = 1000  # a field the estimate must not read
+
+        def footprint(self):
+            return Footprint(runs=2, episodes=10, learners=(tiled_learner(4, 3, 2), (5, 3)),
+                             agents=3, advisors=2, tasks=4)
+
+    need, what = estimate_memory(Own())
+    weights = 2 * 3 * (4 * 4 ** 2) * 2 * (24 + 32 * 2)  # 64 tiles x 2 actions beat 5 x 3
+    assert need == weights + 2 * 3 * 2048 + 2 * 3 * 10 * 4 * 400
+    assert "2 runs x 3 agents x 64 features x 2 actions" in what
+    assert estimate_memory(Own(), tasks=1)[0] == weights + 2 * 3 * 2048 + 2 * 3 * 10 * 400
+
+    @dataclass(frozen=True)
+    class Silent:
+        runs: int = 10**6
+        size: int = 1000
+
+    assert estimate_memory(Silent()) == (0, "nothing known")
+    assert grid_learner(20) == (400, 4) and tiled_learner(10, 10, 2, hash_size=99) == (99, 2)

@@ -186,6 +186,24 @@ def test_margin_over_table_1s_columns():
                            CartPoleConfig(static_scale=0.1)) == 8.0
 
 
+def test_a_margin_compares_within_the_results_own_groups(monkeypatch):
+    """A result's ResultSpec.comparison_groups hook, not its name, sets a margin's groups:
+    here one group without non-PB advice, so dynamic's margin is over base alone."""
+    frame = _records({("base", 0.8): [10, 20], ("dynamic-pb-vf", 0.8): [30, 50],
+                      ("non-pb-advice", 0.8): [40, 40]})
+    seen = []
+
+    def groups(config, rows):
+        seen.append(config)
+        return [("no non-PB", rows[rows["variant"] != "non-pb-advice"])]
+
+    monkeypatch.setitem(RESULTS, "grouped", ResultSpec("grouped", FakeConfig, "figure-1a.toml",
+                                                     fake_runner, comparison_groups=groups))
+    assert objective_value(frame, "margin:overall:dynamic-pb-vf", "grouped", "cfg") == 25.0
+    assert seen == ["cfg"]
+    assert objective_value(frame, "margin:overall:dynamic-pb-vf", "figure-1a") == 0.0
+
+
 @pytest.mark.parametrize("spec, words", [
     ("overall", ["WINDOW:VARIANT"]), ("gap:overall:a", ["gap:WINDOW:A,B"]),
     ("middle:a", ["unknown window 'middle'"]),
