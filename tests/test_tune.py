@@ -90,9 +90,9 @@ def test_space_parses_ranges_logs_choices_ties_and_tuple_items():
     assert by["integrator"].choices == ("euler", "semi-implicit")
     assert [by[f"best_gammas[{i}]"].item for i in (0, 1)] == [0, 1]
     assert by["beta,c"].fields == ("beta", "c")
-    from experiments.tune import _point
+    from experiments.tune import trial_point
 
-    point = dict(_point(CartPoleConfig, base, space, {
+    point = dict(trial_point(CartPoleConfig, base, space, {
         "alpha": 0.1, "n_tilings": 8, "integrator": "euler", "divide_by_tilings": "false",
         "best_gammas[0]": 0.5, "best_gammas[1]": 0.95, "beta,c": 0.2, "tiling": "x+xi"}))
     assert point == {"alpha": 0.1, "n_tilings": 8, "integrator": "euler",
@@ -101,12 +101,12 @@ def test_space_parses_ranges_logs_choices_ties_and_tuple_items():
 
 
 def test_the_tiled_ranges_are_searched_through_their_scale():
-    from experiments.tune import _point
+    from experiments.tune import trial_point
 
     base = CartPoleConfig()
     (param,) = parse_space(CartPoleConfig, ["tile_range_scale=0.5:2:log"], base)
     assert (param.kind, param.fields, param.log) == ("float", ("tile_range_scale",), True)
-    point = _point(CartPoleConfig, base, (param,), {"tile_range_scale": 0.5})
+    point = trial_point(CartPoleConfig, base, (param,), {"tile_range_scale": 0.5})
     config = dataclasses.replace(base, **dict(point))
     assert config.ranges()["xi_dot"] == (-1.5, 1.5)
     with pytest.raises(ValueError, match="tile_ranges takes no range"):
@@ -186,6 +186,24 @@ def test_margin_over_table_1s_columns():
                            CartPoleConfig(static_scale=0.1)) == 8.0
 
 
+def test_a_margin_compares_within_the_results_own_groups(monkeypatch):
+    """A result's ResultSpec.comparison_groups hook, not its name, sets a margin's groups:
+    here one group without non-PB advice, so dynamic's margin is over base alone."""
+    frame = _records({("base", 0.8): [10, 20], ("dynamic-pb-vf", 0.8): [30, 50],
+                      ("non-pb-advice", 0.8): [40, 40]})
+    seen = []
+
+    def groups(config, rows):
+        seen.append(config)
+        return [("no non-PB", rows[rows["variant"] != "non-pb-advice"])]
+
+    monkeypatch.setitem(RESULTS, "grouped", ResultSpec("grouped", FakeConfig, "figure-1a.toml",
+                                                     fake_runner, comparison_groups=groups))
+    assert objective_value(frame, "margin:overall:dynamic-pb-vf", "grouped", "cfg") == 25.0
+    assert seen == ["cfg"]
+    assert objective_value(frame, "margin:overall:dynamic-pb-vf", "figure-1a") == 0.0
+
+
 @pytest.mark.parametrize("spec, words", [
     ("overall", ["WINDOW:VARIANT"]), ("gap:overall:a", ["gap:WINDOW:A,B"]),
     ("middle:a", ["unknown window 'middle'"]),
@@ -234,7 +252,7 @@ def test_every_trial_is_the_sweeps_point_as_a_record(tmp_path, fake):
 def test_a_study_written_before_its_runner_moved_resumes(tmp_path, fake, monkeypatch):
     import json
 
-    tune_module = sys.modules["experiments.tune"]  # the package's ``tune`` is the function
+    tune_module = sys.modules["experiments.tune.study"]  # the module that opens the store
     out = tmp_path / "t"
     tune("fake", trials=2, out=out, **ARGS)
     before = _finished(out)

@@ -45,6 +45,7 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from advice import Advisor, EnsembleAgent, SarsaAgent, StepSize, Weight, one_hot
+from advice.advisor import check_advisor_parameter
 from advice.ensemble import LEARNING
 from advice.validation import check_choice, check_int, check_names, check_number
 from envs import GridWorldEnv
@@ -52,6 +53,7 @@ from envs.cart_pole import CartPoleEnv
 from envs.cart_pole_plugins import CART_POLE_VARIABLES, cart_pole_tiling
 from experiments.config import check_bounds, plugin_params, registered
 from experiments.plots import plot_learning_curves, save_figure
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import holm, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, to_markdown
@@ -174,6 +176,11 @@ class CombiningConfig:
     seed: int = 0
     """Root seed; run i of every condition uses the i-th spawned SeedSequence."""
 
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, max(self.grid_episodes, self.cp_episodes),
+                         (grid_learner(self.grid_size),))
+
     def __post_init__(self):
         check_int("runs", self.runs, low=2)
         for name in ("tasks", "rules", "cp_tiling", "grid_advisors", "cp_advisors"):
@@ -201,7 +208,7 @@ class CombiningConfig:
             check_number(f"{p}_gamma", getattr(self, f"{p}_gamma"), 0.0, 1.0)
             check_number(f"{p}_alpha", getattr(self, f"{p}_alpha"), 0.0, 1.0, low_open=True)
             check_number(f"{p}_epsilon", getattr(self, f"{p}_epsilon"), 0.0, 1.0)
-            check_number(f"{p}_beta", getattr(self, f"{p}_beta"), 0.0, 1.0, low_open=True)
+            check_advisor_parameter("beta", getattr(self, f"{p}_beta"), f"{p}_beta")
         check_int("grid_size", self.grid_size, low=2)
         from advice import signals
 

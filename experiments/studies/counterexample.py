@@ -32,6 +32,7 @@ import pandas as pd
 from scipy import stats
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
+from advice.advisor import check_advisor_parameter
 from advice.features import FeatureKernel
 from advice.shaping.dynamic import PIES_XI_FORMS
 from advice.validation import check_choice, check_int, check_names, check_number
@@ -39,6 +40,7 @@ from envs.counterexample import CounterexampleEnv
 from experiments.config import check_bounds
 from experiments.labels import method_labels, relabel
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint
 from experiments.statistics import paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, to_markdown
@@ -117,8 +119,8 @@ def check_common(config) -> None:
     check_number("epsilon", config.epsilon, 0.0, 1.0)
     check_number("epsilon_final", config.epsilon_final, 0.0, 1.0)
     check_number("alpha", config.alpha, 0.0, 1.0, low_open=True)
-    check_number("beta", config.beta, 0.0, 1.0, low_open=True)
-    check_number("c", config.c)
+    check_advisor_parameter("beta", config.beta)
+    check_advisor_parameter("c", config.c)
     check_int("xi_episodes", config.xi_episodes, low=1)
     check_int("seed", config.seed, low=0)
     object.__setattr__(config, "variants", check_names(
@@ -167,6 +169,10 @@ class CounterexampleConfig:
     #: The advice signal of each advice (``"bad"``, ``"good"``).
     ADVICE: ClassVar[dict[str, str]] = {"bad": "counterexample/bad-v0",
                                         "good": "counterexample/good-v0"}
+
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, tasks=len(self.variants) or 1)
 
     def __post_init__(self):
         check_common(self)

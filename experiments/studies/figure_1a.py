@@ -14,13 +14,14 @@ import numpy as np
 import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot
-from advice.advisor import variant_advisors
+from advice.advisor import check_advisor_parameter, variant_advisors
 from advice.schedules import EVERY, FORMS
 from advice.validation import check_choice, check_int, check_number
 from envs import GridWorldEnv
 from experiments.config import check_bounds, check_methods, check_plugin, plugin_params
 from experiments.labels import method_labels, relabel
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import findings, paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -84,6 +85,11 @@ class GridFigureConfig:
     seed: int = 0
     """Root seed; run i of every variant uses the i-th spawned SeedSequence."""
 
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (grid_learner(self.size),),
+                         tasks=len(self.variants) or 1)
+
     def __post_init__(self):
         check_int("runs", self.runs, low=1)
         check_int("episodes", self.episodes, low=1)
@@ -93,9 +99,9 @@ class GridFigureConfig:
         check_number("epsilon", self.epsilon, 0.0, 1.0)
         check_number("alpha", self.alpha, 0.0, 1.0, low_open=True)
         check_number("tau", self.tau, 0.0, 1.0, low_open=True)
-        check_number("beta", self.beta, 0.0, 1.0, low_open=True)
-        check_number("c", self.c)
-        check_number("nu", self.nu, 0.0, 1.0)
+        check_advisor_parameter("beta", self.beta)
+        check_advisor_parameter("c", self.c)
+        check_advisor_parameter("nu", self.nu)
         check_number("static_scale", self.static_scale)
         check_int("xi_episodes", self.xi_episodes, low=1)
         check_int("seed", self.seed, low=0)

@@ -32,6 +32,7 @@ import pandas as pd
 from scipy import stats
 
 from advice import Advisor, SarsaAgent, StepSize, one_hot, signals
+from advice.advisor import check_advisor_parameter
 from advice.registry import RegistryError
 from advice.signals import SumSignal
 from advice.validation import check_choice, check_int, check_names, check_number
@@ -41,6 +42,7 @@ from envs.cart_pole_plugins import CART_POLE_VARIABLES, cart_pole_tiling
 from experiments.config import check_bounds
 from experiments.labels import relabel
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint, grid_learner
 from experiments.statistics import paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -128,6 +130,13 @@ class PreferenceConfig:
     seed: int = 0
     """Root seed; run i of every variant uses the i-th spawned SeedSequence."""
 
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, max(self.grid_episodes, self.cp_episodes),
+                         (grid_learner(self.grid_size),),
+                         advisors=max(1, len(self.grid_signals), len(self.cp_signals)),
+                         tasks=len(self.variants) or 1)
+
     def __post_init__(self):
         check_int("runs", self.runs, low=2)
         for name in ("tasks", "variants", "grid_signals", "cp_signals", "cp_tiling"):
@@ -144,7 +153,7 @@ class PreferenceConfig:
             check_number(f"{p}_gamma", getattr(self, f"{p}_gamma"), 0.0, 1.0)
             check_number(f"{p}_alpha", getattr(self, f"{p}_alpha"), 0.0, 1.0, low_open=True)
             check_number(f"{p}_epsilon", getattr(self, f"{p}_epsilon"), 0.0, 1.0)
-            check_number(f"{p}_beta", getattr(self, f"{p}_beta"), 0.0, 1.0, low_open=True)
+            check_advisor_parameter("beta", getattr(self, f"{p}_beta"), f"{p}_beta")
             n = len(getattr(self, f"{p}_signals"))
             if n < 1:
                 raise ValueError(f"{p}_signals must name at least one signal")
@@ -160,7 +169,7 @@ class PreferenceConfig:
                         f"got {len(getattr(self, name))}"
                     )
             for b in getattr(self, f"{p}_own_betas"):
-                check_number(f"{p}_own_betas", b, 0.0, 1.0, low_open=True)
+                check_advisor_parameter("beta", b, f"{p}_own_betas")
         check_int("grid_size", self.grid_size, low=2)
         check_number("cp_lam", self.cp_lam, 0.0, 1.0)
         for v in self.cp_tiling:

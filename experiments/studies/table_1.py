@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from advice import Advisor, SarsaAgent, StepSize
-from advice.advisor import variant_advisors
+from advice.advisor import check_advisor_parameter, variant_advisors
 from advice.features import FeatureKernel
 from advice.validation import check_choice, check_gammas, check_int, check_number
 from envs.cart_pole import INTEGRATORS, CartPoleEnv
@@ -32,6 +32,7 @@ from experiments.config import check_bounds, check_methods, check_plugin, plugin
 from experiments.labels import method_labels, relabel
 from experiments.parallel import run_tasks
 from experiments.plots import plot_learning_curves
+from experiments.resources import Footprint, tiled_learner
 from experiments.statistics import PAPER_WINDOWS, paired_tests, summary_table
 from experiments.store import ResultStore, atomic_write_text
 from experiments.tables import config_line, format_mean_se, format_tests, to_markdown
@@ -43,6 +44,7 @@ __all__ = [
     "cart_pole_advisors",
     "cart_pole_agent",
     "cart_pole_features",
+    "comparison_groups",
     "column_tasks",
     "labels",
     "report_table_1",
@@ -143,6 +145,12 @@ class CartPoleConfig:
     combination: str = "sum"
     """How a variant's advisors combine: any registered combination rule (advice.combinations)."""
 
+    def footprint(self) -> Footprint:
+        """What a run holds, for :func:`experiments.resources.estimate_memory`."""
+        return Footprint(self.runs, self.episodes, (tiled_learner(
+            self.n_tilings, self.tiles_per_dim, len(self.tiling), self.hash_size),),
+            tasks=len(self.variants) or 1)
+
     def __post_init__(self):
         check_int("runs", self.runs, low=1)
         check_int("episodes", self.episodes, low=1)
@@ -158,13 +166,13 @@ class CartPoleConfig:
         object.__setattr__(self, "tiling", tuple(self.tiling))
         check_number("base_gamma", self.base_gamma, 0.0, 1.0)
         check_number("lam", self.lam, 0.0, 1.0)
-        check_number("phi_lambda", self.phi_lambda, 0.0, 1.0)
+        check_advisor_parameter("lam", self.phi_lambda, "phi_lambda")
         check_int("xi_episodes", self.xi_episodes, low=1)
         check_number("epsilon", self.epsilon, 0.0, 1.0)
         check_number("alpha", self.alpha, 0.0, 1.0, low_open=True)
         check_number("tau", self.tau, 0.0, 1.0, low_open=True)
-        check_number("beta", self.beta, 0.0, 1.0, low_open=True)
-        check_number("c", self.c)
+        check_advisor_parameter("beta", self.beta)
+        check_advisor_parameter("c", self.c)
         check_number("static_scale", self.static_scale)
         for v in self.tiling:
             check_choice("tiling", v, CART_POLE_VARIABLES)
@@ -306,6 +314,19 @@ def column_tasks(config: CartPoleConfig) -> dict[str, list[tuple[str, float]]]:
         "best γ": list(zip(config.variants, config.best_gammas, strict=True)),
         f"γ = {config.base_gamma:g}": [(v, config.base_gamma) for v in config.variants],
     }
+
+
+def comparison_groups(config: CartPoleConfig,
+                      frame: pd.DataFrame) -> list[tuple[str, pd.DataFrame]]:
+    """Table 1's two columns as groups of ``frame``'s rows (each variant at the column's γ),
+    which a tuning margin compares within."""
+    out = []
+    for column, tasks in column_tasks(config).items():
+        keep = np.zeros(len(frame), dtype=bool)
+        for v, g in tasks:
+            keep |= ((frame["variant"] == v) & np.isclose(frame["gamma"], g)).to_numpy()
+        out.append((column, frame[keep]))
+    return out
 
 
 def _tasks(config: CartPoleConfig) -> list[tuple[str, float]]:
