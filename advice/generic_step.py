@@ -299,14 +299,11 @@ DIAGNOSTICS = "_diagnostics"
 
 
 def _loop_source(key: str, cache: bool) -> list[str]:
-    from advice import kernels
-
     row = {role: k for k, role in enumerate(ADVISOR_ROLES)}
     lines = [
         *step_cache.header_source(f"the generic learning step ({FORMAT})", key, [],
                                   "from advice import kernels"),
         "from advice import step",
-        "from advice.step import Plugins",
         "",
         "# The plugins' kernels are addresses in the tables (advice.generic_step.GenericTable,",
         "# GenericMembers), called by call_<role>: one compiled step for every set of plugins.",
@@ -386,22 +383,19 @@ def _loop_source(key: str, cache: bool) -> list[str]:
             f"    step.{follow}(bias_of, adv, run, state, idx, ctx, action)",
             "",
         ]
-    for entry, (params, nogil) in kernels.ENTRIES.items():
-        step_cache.check_entry(entry)
-        options = f"cache={cache}, nogil=True" if nogil else f"cache={cache}"
-        for suffix in ("", DIAGNOSTICS):
-            lines += [
-                "",
-                f"@njit({options})",
-                f"def {entry}{suffix}({', '.join(params)}):",
-                "    g = tab.adv.given",
-                "    plug = Plugins(env_step_at(g[0]), env_reset_at(g[1]), feat_index_at(g[2]),",
-                "                   feat_covers_at(g[3]), bias_of, learn_of, shaping_of, weigh,",
-                "                   combine_shaping, combine_bias, follow_of" + suffix + ",",
-                "                   target_of, update_of, select_of)",
-                f"    kernels.{entry}(plug, {', '.join(params)})",
-                "",
-            ]
+    for k, role in enumerate(GIVEN_ROLES):  # the environment's and features' kernels
+        params = {"env_step": "state, action, params, rng", "env_reset": "state, params, rng",
+                  "feat_index": "state, params, idx", "feat_covers": "idx, n_features"}[role]
+        lines += [
+            "",
+            '@njit(inline="always")',
+            f"def {role}_of(adv, {params}):",
+            f"    return call_{role}(adv.given[{k}], {params})",
+            "",
+        ]
+    lines += step_cache.entry_points_source(cache)
+    lines += step_cache.entry_points_source(
+        cache, DIAGNOSTICS, f'dict(globals(), follow_of=follow_of{DIAGNOSTICS})')
     return "\n".join(lines)
 
 

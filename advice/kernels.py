@@ -2,11 +2,17 @@
 
 Every agent (:class:`advice.SarsaAgent`, one member; :class:`advice.EnsembleAgent`, M) runs
 the same step (:mod:`advice.step`) in the same loop. The functions here take a few named
-groups of arguments (:class:`advice.step.Plugins`, :class:`advice.step.Tables`,
-:class:`Task`, :class:`Learning`, :class:`Decay`, :class:`Outputs`, :class:`Batch`) and are
-inlined into the entry points that :mod:`advice.step_cache` (the specialised tier) and
-:mod:`advice.generic_step` (the generic tier) generate; :data:`ENTRIES` lists their
-parameters, which both generators check against these signatures.
+groups of arguments (:class:`advice.step.Tables`, :class:`Task`, :class:`Learning`,
+:class:`Decay`, :class:`Outputs`, :class:`Batch`) and are inlined into the entry points that
+:mod:`advice.step_cache` (the specialised tier) and :mod:`advice.generic_step` (the generic
+tier) generate; :data:`ENTRIES` lists their parameters, which both generators check against
+these signatures.
+
+The loop and the step call the plugins by name (:data:`PLUGINS`, :data:`advice.step.PLUGINS`):
+each generated module defines those names and calls :func:`instantiate`, which makes copies of
+the functions that call plugins bound to its definitions. numba then sees every call of a
+plugin as a call of a global, which it inlines (a call through a tuple's field would not be,
+and would cost a function call with all its arguments at every step).
 
 The loop works on borrowed views of its arrays (:mod:`advice.borrowed`): without them numba
 would count references with some 80 atomic operations per step, more than the step costs.
@@ -42,8 +48,18 @@ __all__ = [
     "learn_batch", "decay", "decay_alpha", "keep_alive", "covered", "mark_uncovered",
     "NONFINITE_ADVICE", "NONFINITE_Q", "NOT_COVERED", "BAD_RULE_ACTION",
     "EXPONENTIAL", "LITERAL", "CONSTANT", "PER_EPISODE", "PER_STEP", "no_env_step",
-    "no_env_reset",
+    "no_env_reset", "PLUGINS", "TEMPLATES", "instantiate",
 ]
+
+#: The names the loop calls the environment's and the features' kernels by (a table first,
+#: like the step's plugins): ``env_step_of(adv, state, action, params, rng) -> (reward,
+#: terminated)``, ``env_reset_of(adv, state, params, rng)``, ``feat_index_of(adv, state,
+#: params, idx)``, ``feat_covers_of(adv, idx, n_features) -> bool``.
+PLUGINS = ("env_step_of", "env_reset_of", "feat_index_of", "feat_covers_of")
+env_step_of = env_reset_of = feat_index_of = feat_covers_of = None  # bound per generated module
+
+#: The loop's functions that call plugins, which :func:`instantiate` copies.
+TEMPLATES = ("covered", "mark_uncovered", "run_episodes", "act_batch", "learn_batch")
 
 # α's decay (advice.schedules.StepSize): its form, and when it decays.
 EXPONENTIAL, LITERAL, CONSTANT = 0, 1, 2
@@ -104,8 +120,7 @@ class Batch(NamedTuple):
     active: np.ndarray  #: Which runs learn (R,), bool.
 
 
-#: The entry points the tiers generate: their parameters after ``plug`` (the kernels), and
-#: whether they release the GIL.
+#: The entry points the tiers generate: their parameters, and whether they release the GIL.
 ENTRIES = {
     "run_episodes": (("tab", "task", "state", "schedule", "first_episode", "n_episodes",
                       "out"), True),
@@ -140,19 +155,19 @@ def keep_alive(*arrays):
 
 
 @njit(inline="always")
-def covered(plug, state, feat_params, idx, n_features):
+def covered(adv, state, feat_params, idx, n_features):
     """Write the active features of ``state`` into ``idx``; whether the features cover it."""
-    plug.feat_index(state, feat_params, idx)
-    return plug.feat_covers(idx, n_features)
+    feat_index_of(adv, state, feat_params, idx)
+    return feat_covers_of(adv, idx, n_features)
 
 
 @njit(inline="always")
-def mark_uncovered(plug, states, active, feat_params, idx, n_features, status):
+def mark_uncovered(adv, states, active, feat_params, idx, n_features, status):
     """Index the state of every ``active`` run into its row of ``idx`` (R, n_active); set
     ``status`` to ``NOT_COVERED`` where the features do not cover it; whether any was not."""
     bad = False
     for r in range(states.shape[0]):
-        if active[r] and not covered(plug, states[r], feat_params, idx[r], n_features):
+        if active[r] and not covered(adv, states[r], feat_params, idx[r], n_features):
             status[r] = NOT_COVERED
             bad = True
     return bad
@@ -196,7 +211,7 @@ def _view(state, r, idx, idx2, qs, qb, scratch, share, f_out, k):
 
 
 @njit(inline="always")
-def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, out):
+def run_episodes(tab, task, state, schedule, first_episode, n_episodes, out):
     """Run ``n_episodes`` episodes of every run (runs one after another: each has its own
     stream).
 
@@ -225,11 +240,11 @@ def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, ou
         for ep in range(first_episode, first_episode + n_episodes):
             if status[r] != 0:
                 break
-            plug.env_reset(s, task.env_params, run.rng)
-            if not covered(plug, s, task.feat_params, idx, n_features):
+            env_reset_of(tab.adv, s, task.env_params, run.rng)
+            if not covered(tab.adv, s, task.feat_params, idx, n_features):
                 status[r] = NOT_COVERED
                 break
-            a, st = first_action(plug, tab, run, s)
+            a, st = first_action(tab, run, s)
             if st != 0:  # a non-finite value, or the rule's action outside [0, A)
                 status[r] = st
                 break
@@ -240,12 +255,12 @@ def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, ou
             while True:
                 for j in range(d):
                     s2[j] = s[j]
-                reward, terminal = plug.env_step(s2, a, task.env_params, run.rng)
+                reward, terminal = env_step_of(tab.adv, s2, a, task.env_params, run.rng)
                 steps += 1
-                if not covered(plug, s2, task.feat_params, idx2, n_features):
+                if not covered(tab.adv, s2, task.feat_params, idx2, n_features):
                     status[r] = NOT_COVERED
                     break
-                a2, st = transition(plug, tab, run, alpha[r], s, a, reward, s2, terminal, -1)
+                a2, st = transition(tab, run, alpha[r], s, a, reward, s2, terminal, -1)
                 ret += reward
                 for i in range(n_adv):
                     f_sum[i] += f_out[i]
@@ -281,7 +296,7 @@ def run_episodes(plug, tab, task, state, schedule, first_episode, n_episodes, ou
 
 
 @njit(inline="always")
-def act_batch(plug, tab, feat_params, state, states, active, idx, actions):
+def act_batch(tab, feat_params, state, states, active, idx, actions):
     """First actions of the ``active`` runs (``states`` (R, d)); writes ``actions`` (R,).
 
     If any active run's state is not covered by the features, its status is set to
@@ -293,17 +308,17 @@ def act_batch(plug, tab, feat_params, state, states, active, idx, actions):
     tab, feat_params, state, states, active, idx, actions = borrowed(
         (tab, feat_params, state, states, active, idx, actions))
     status = state.status
-    bad = mark_uncovered(plug, states, active, feat_params, idx, state.q.shape[2], status)
+    bad = mark_uncovered(tab.adv, states, active, feat_params, idx, state.q.shape[2], status)
     for r in range(states.shape[0]):
         if bad or not active[r]:
             continue
         run = _view(state, r, idx[r], idx[r], qs, qb, scratch, share, f_out, k)
-        actions[r], status[r] = first_action(plug, tab, run, states[r])
+        actions[r], status[r] = first_action(tab, run, states[r])
     keep_alive(floats, values)
 
 
 @njit(inline="always")
-def learn_batch(plug, tab, feat_params, state, batch, idx, idx2, next_actions, f_out):
+def learn_batch(tab, feat_params, state, batch, idx, idx2, next_actions, f_out):
     """:func:`advice.step.transition` for every run whose ``batch.active`` flag is set (the
     Python API's path).
 
@@ -317,15 +332,15 @@ def learn_batch(plug, tab, feat_params, state, batch, idx, idx2, next_actions, f
     tab, feat_params, state, batch, idx, idx2, next_actions, f_out = borrowed(
         (tab, feat_params, state, batch, idx, idx2, next_actions, f_out))
     status, active, n_features = state.status, batch.active, state.q.shape[2]
-    bad = mark_uncovered(plug, batch.states, active, feat_params, idx, n_features, status)
-    bad |= mark_uncovered(plug, batch.next_states, active, feat_params, idx2, n_features,
+    bad = mark_uncovered(tab.adv, batch.states, active, feat_params, idx, n_features, status)
+    bad |= mark_uncovered(tab.adv, batch.next_states, active, feat_params, idx2, n_features,
                           status)
     for r in range(batch.states.shape[0]):
         if bad or not active[r]:
             continue
         run = _view(state, r, idx[r], idx2[r], qs, qb, scratch, share, f_out[r], k)
         next_actions[r], status[r] = transition(
-            plug, tab, run, state.alpha[r], batch.states[r], batch.actions[r],
+            tab, run, state.alpha[r], batch.states[r], batch.actions[r],
             batch.rewards[r], batch.next_states[r], batch.terminal[r], next_actions[r],
         )
     keep_alive(floats, values)
@@ -333,10 +348,44 @@ def learn_batch(plug, tab, feat_params, state, batch, idx, idx2, next_actions, f
 
 @njit(cache=True)
 def no_env_step(state, action, params, rng):
-    """The Python API's step has no environment: its ``Plugins.env_step`` (never called)."""
+    """The Python API's step has no environment: its ``env_step`` (never called)."""
     return 0.0, True
 
 
 @njit(cache=True)
 def no_env_reset(state, params, rng):
-    """The Python API's step has no environment: its ``Plugins.env_reset`` (never called)."""
+    """The Python API's step has no environment: its ``env_reset`` (never called)."""
+
+
+def instantiate(scope: dict) -> dict:
+    """Copies of the step's and the loop's functions that call plugins (:data:`TEMPLATES`,
+    :data:`advice.step.TEMPLATES`), bound to the plugins ``scope`` defines (:data:`PLUGINS`,
+    :data:`advice.step.PLUGINS`: a generated module's globals), by name.
+
+    Each copy is the same code compiled inline (``inline="always"``) with globals in which
+    the plugins' names are ``scope``'s and the other templates' names are their copies.
+
+    Raises:
+        KeyError: ``scope`` lacks one of the plugins' names.
+    """
+    import types
+
+    from advice import step as step_module
+
+    names = step_module.PLUGINS + PLUGINS
+    missing = [n for n in names if n not in scope]
+    if missing:
+        raise KeyError(f"instantiate: the generated module defines no {', '.join(missing)}")
+    merged = {**vars(step_module), **globals(), **{n: scope[n] for n in names}}
+    copies = {}
+    for module, templates in ((step_module, step_module.TEMPLATES), (None, TEMPLATES)):
+        for name in templates:
+            original = getattr(module, name) if module is not None else globals()[name]
+            fn = original.py_func
+            copy = types.FunctionType(fn.__code__, merged, fn.__name__, fn.__defaults__,
+                                      fn.__closure__)
+            copy.__qualname__ = fn.__qualname__
+            copy.__module__ = fn.__module__
+            copies[name] = njit(inline="always")(copy)
+    merged.update(copies)
+    return copies

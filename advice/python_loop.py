@@ -47,7 +47,8 @@ KERNEL_FIELDS = ("step", "reset", "params", "state_dim", "n_actions", "max_steps
 FLAT_SPACES = (spaces.Discrete, spaces.Box, spaces.MultiDiscrete, spaces.MultiBinary)
 
 ALLOWED_ENVS = (
-    "an environment with a kernel() (the library's envs) or its EnvKernel (compiled loop), a "
+    "an environment with a kernel() (the library's environments) or its compiled env kernel "
+    "(the compiled loop), a "
     "gymnasium.Env (a batch of one run), a list of one gymnasium.Env per run, or a "
     "gymnasium.vector.VectorEnv with num_envs equal to the agent's runs"
 )
@@ -197,14 +198,15 @@ def _batch(agent, env):
             raise ValueError(
                 f"env {_name(env)}: a single gymnasium.Env is a batch of one run; the agent "
                 f"has runs={runs}. Give a vector env with num_envs={runs} "
-                f"(gymnasium.make_vec), a list of {runs} envs, or an agent with runs=1"
+                f"(gymnasium.make_vec), a list of {runs} environments, or an agent with runs=1"
             )
         env = [env]
     if isinstance(env, Sequence) and not isinstance(env, str) and env \
             and all(isinstance(e, Env) for e in env):
         if len(env) != runs:
             raise ValueError(
-                f"env: a list of envs has one per run; got {len(env)}, the agent runs={runs}"
+                f"env: a list of environments has one per run; got {len(env)}, the agent "
+                f"runs={runs}"
             )
         name = _name(env[0])
         starts = [_action_start(agent, _name(e), e.action_space) for e in env]

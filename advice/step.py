@@ -30,13 +30,13 @@ chosen one is among those it prefers most. With ``Constants.member_counts`` each
 (``Traces.member_follow``): whether q_m was not flat, whether the action taken was greedy for
 it, and its share of the rule's greedy decisions (``Traces.decisions`` counts those).
 
-The step has no branch per plugin: it calls them through the :class:`Plugins` it is given,
-whose dispatch functions take a table first and an index (``bias_of(adv, i, ...)``,
-``target_of(members, m, ...)``): the generic tier (:mod:`advice.generic_step`) finds the
-kernels' addresses in the tables, the specialised one (:mod:`advice.step_cache`) has them as
-globals. All functions here are inlined into the generated entry points (``inline="always"``):
-a compiled function passed on as a value to one that is not inlined would make numba refuse to
-cache the result.
+The step has no branch per plugin: it calls them by the names of :data:`PLUGINS`, dispatch
+functions that take a table first and an index (``bias_of(adv, i, ...)``,
+``target_of(members, m, ...)``). The functions here that call plugins are templates
+(:data:`TEMPLATES`): each generated module binds copies of them to its own dispatch functions
+(:func:`advice.kernels.instantiate`), so that numba sees every call as a call of a global and
+inlines it. The generic tier (:mod:`advice.generic_step`) finds the kernels' addresses in the
+tables, the specialised one (:mod:`advice.step_cache`) has them as globals.
 
 With λ > 0 the updates go through eligibility traces (:mod:`advice.values`); traces start at 0
 in every episode, and so does each advisor's method memory. At a terminal s' nothing
@@ -56,8 +56,9 @@ from advice.values import reset_traces, value
 from advice.weights import weight_at
 
 __all__ = [
-    "Plugins", "RunView", "Tables", "transition", "first_action", "epsilon_at", "greedy_action",
-    "own_greedy", "advisor_view", "learner_view", "step_context", "count_follow", "no_follow",
+    "PLUGINS", "TEMPLATES", "RunView", "Tables", "transition", "first_action", "epsilon_at",
+    "greedy_action", "own_greedy", "advisor_view", "learner_view", "step_context",
+    "count_follow", "no_follow",
     "NONFINITE_ADVICE", "NONFINITE_Q", "NOT_COVERED", "BAD_RULE_ACTION",
 ]
 
@@ -68,25 +69,25 @@ NOT_COVERED = 4_000  # a state the features do not cover (an index outside the w
 BAD_RULE_ACTION = 5_000  # the ensemble rule chose an action outside [0, n_actions)
 
 
-class Plugins(NamedTuple):
-    """The step's kernels (compiled functions), as the generated entry points pass them."""
-
-    env_step: object  #: ``env_step(state, action, params, rng) -> (reward, terminated)``.
-    env_reset: object  #: ``env_reset(state, params, rng)``.
-    feat_index: object  #: ``feat_index(state, params, idx)``: the active features.
-    feat_covers: object  #: ``feat_covers(idx, n_features) -> bool``.
-    bias_of: object  #: ``bias_of(adv, i, state, idx, ctx, view, qs)``.
-    learn_of: object  #: ``learn_of(adv, i, step, ctx, view) -> Φ_t(s, a)``.
-    shaping_of: object  #: ``shaping_of(adv, i, step, phi_before, ctx, view) -> F_i``.
-    weigh: object  #: ``weigh(w, x) -> w x`` (or ``x`` when every weight is the constant 1).
-    combine_shaping: object  #: ``combine_shaping(adv, f, state) -> F`` from every f_i.
-    combine_bias: object  #: ``combine_bias(adv, w, k, state)``: every k_i into ``k``.
-    follow_of: object  #: ``follow_of(adv, run, state, idx, ctx, action)``: the generated
-    #: module's :func:`count_follow` with its ``bias_of`` (diagnostics), or nothing.
-    target_of: object  #: ``target_of(members, m, row, a2, terminal, ctx, view) -> b``.
-    update_of: object  #: ``update_of(members, m, step, reward, f, a2, alpha, ctx, view)``.
-    select_of: object  #: ``select_of(members, qs, q, idx, rng, scratch, share) -> a``: the
-    #: ensemble rule's ``select`` with ``members.select_params``.
+#: The names the step calls its plugins by, which each generated module defines
+#: (:func:`advice.kernels.instantiate` binds the step's functions to them):
+#:
+#: * ``bias_of(adv, i, state, idx, ctx, view, qs)``, ``learn_of(adv, i, step, ctx, view) ->
+#:   Φ_t(s, a)``, ``shaping_of(adv, i, step, phi_before, ctx, view) -> F_i``: advisor i's
+#:   method's kernels with its signal and potential;
+#: * ``weigh(w, x) -> w x`` (or ``x`` when every weight is the constant 1);
+#:   ``combine_bias(adv, w, k, state)``, ``combine_shaping(adv, f, state) -> F``: the
+#:   combination rule on every advisor of a member;
+#: * ``follow_of(adv, run, state, idx, ctx, action)``: the diagnostics' counts, or nothing;
+#: * ``target_of(members, m, row, a2, terminal, ctx, view) -> b``, ``update_of(members, m,
+#:   step, reward, f, a2, alpha, ctx, view) -> (δ, cut)``: member m's learner;
+#: * ``select_of(members, qs, q, idx, rng, scratch, share) -> a``: the ensemble rule.
+PLUGINS = ("bias_of", "learn_of", "shaping_of", "weigh", "combine_bias", "combine_shaping",
+           "follow_of", "target_of", "update_of", "select_of")
+# Placeholders: the library's own copies of the step's functions are templates, never
+# compiled; a generated module's copies see its definitions instead.
+bias_of = learn_of = shaping_of = weigh = combine_bias = combine_shaping = None
+follow_of = target_of = update_of = select_of = None
 
 
 class Tables(NamedTuple):
@@ -185,14 +186,14 @@ def step_context(constants, scale, tr, rng):
 
 
 @njit(inline="always")
-def _nonfinite_bias(plug, adv, run, state, idx, ctx, lo, hi):
+def _nonfinite_bias(adv, run, state, idx, ctx, lo, hi):
     """The first of the advisors ``lo`` .. ``hi - 1`` whose bias at ``state`` is not finite
     (−1 if none is: then Q itself is), found again through the scratch ``qb``."""
     qb = run.qb
     for i in range(lo, hi):
         for b in range(qb.shape[0]):
             qb[b] = 0.0
-        plug.bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), qb)
+        bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), qb)
         for b in range(qb.shape[0]):
             if not np.isfinite(qb[b]):
                 return i
@@ -200,7 +201,7 @@ def _nonfinite_bias(plug, adv, run, state, idx, ctx, lo, hi):
 
 
 @njit(inline="always")
-def _member_values(plug, tab, run, state, idx, ctx):
+def _member_values(tab, run, state, idx, ctx):
     """qs[m] = Q_m(state, ·) + Σ_i k_i bias_i(state, ·) over member m's advisors, every m.
 
     A factor of 1 (the plain sum) lets the bias kernel add to the row itself; another goes
@@ -215,26 +216,28 @@ def _member_values(plug, tab, run, state, idx, ctx):
         for b in range(n_actions):
             row[b] = value(run.q[m], idx, b)
         lo, hi = first[m], first[m + 1]
-        plug.combine_bias(adv, tr.weight[lo:hi], run.k[lo:hi], tr.rule_state)  # w_i(e) θ_i
+        combine_bias(adv, tr.weight[lo:hi], run.k[lo:hi], tr.rule_state)  # w_i(e) θ_i
         for i in range(lo, hi):
             k = run.k[i]
             if k == 1.0:
-                plug.bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), row)
+                bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), row)
             elif k != 0.0:
                 for b in range(n_actions):
                     qb[b] = 0.0
-                plug.bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), qb)
+                bias_of(adv, i, state, idx, ctx, advisor_view(adv, i, run), qb)
                 for b in range(n_actions):
                     row[b] += k * qb[b]
+        check = 0.0  # x − x is 0 for a finite x, NaN otherwise: one test per member
         for b in range(n_actions):
-            if not np.isfinite(row[b]):
-                bad = _nonfinite_bias(plug, adv, run, state, idx, ctx, lo, hi)
-                return np.int64(NONFINITE_Q if bad < 0 else NONFINITE_ADVICE + bad)
+            check += row[b] - row[b]
+        if check != 0.0:
+            bad = _nonfinite_bias(adv, run, state, idx, ctx, lo, hi)
+            return np.int64(NONFINITE_Q if bad < 0 else NONFINITE_ADVICE + bad)
     return np.int64(0)
 
 
 @njit(inline="always")
-def _choose(plug, tab, run, idx, epsilon):
+def _choose(tab, run, idx, epsilon):
     """ε-greedy on top of the rule: a uniform action with probability ε, else the rule's.
 
     One uniform draw first; with ``member_counts`` a greedy decision adds the members' shares
@@ -243,7 +246,7 @@ def _choose(plug, tab, run, idx, epsilon):
     rng = run.rng
     if uniform(rng) < epsilon:
         return integer(rng, run.qs.shape[1])
-    a = plug.select_of(tab.members, run.qs, run.q, idx, rng, run.scratch, run.share)
+    a = select_of(tab.members, run.qs, run.q, idx, rng, run.scratch, run.share)
     if tab.constants.member_counts:
         tr = run.tr
         tr.decisions[0] += 1.0
@@ -295,15 +298,15 @@ def count_follow(bias_of, adv, run, state, idx, ctx, action):
 
 
 @njit(inline="always")
-def _chosen(plug, tab, run, state, idx, ctx, action):
+def _chosen(tab, run, state, idx, ctx, action):
     """The counts of an action chosen at ``state`` (members', and advisors' diagnostics)."""
     if tab.constants.member_counts:
         _count_members(run.qs, action, run.tr)
-    plug.follow_of(tab.adv, run, state, idx, ctx, action)
+    follow_of(tab.adv, run, state, idx, ctx, action)
 
 
 @njit(inline="always")
-def first_action(plug, tab, run, state):
+def first_action(tab, run, state):
     """The action of one run in the first state of an episode (features ``run.idx``) and a
     status: 0, :data:`BAD_RULE_ACTION` for a rule's action outside [0, A), or a code of a
     non-finite value (the caller stops the run).
@@ -327,22 +330,22 @@ def first_action(plug, tab, run, state):
         tr.decisions[0] = 0.0
     scale = 1.0 / run.idx.shape[0] if constants.divide else 1.0
     ctx = step_context(constants, scale, tr, run.rng)
-    status = _member_values(plug, tab, run, state, run.idx, ctx)
+    status = _member_values(tab, run, state, run.idx, ctx)
     if status != 0:
         return np.int64(0), status
-    a = np.int64(_choose(plug, tab, run, run.idx, ctx.epsilon))
+    a = np.int64(_choose(tab, run, run.idx, ctx.epsilon))
     if not 0 <= a < run.qs.shape[1]:
         return a, np.int64(BAD_RULE_ACTION)
-    _chosen(plug, tab, run, state, run.idx, ctx, a)
+    _chosen(tab, run, state, run.idx, ctx, a)
     return a, status
 
 
 @njit(inline="always")
-def transition(plug, tab, run, alpha, s, a, reward, s2, terminal, given):
+def transition(tab, run, alpha, s, a, reward, s2, terminal, given):
     """Learn from one run's transition with every member and return ``(a', status)``.
 
     Args:
-        plug: The step's kernels (:class:`Plugins`). tab: Its :class:`Tables`.
+        tab: The step's :class:`Tables`.
         run: This run's :class:`RunView` (features of s and s' in ``idx``, ``idx2``).
         alpha: This run's α.
         s, s2: State before and after (float64[d]). a: Action taken.
@@ -358,33 +361,33 @@ def transition(plug, tab, run, alpha, s, a, reward, s2, terminal, given):
     ctx = step_context(constants, scale, tr, run.rng)
     a2 = np.int64(0)
     if not terminal:
-        status = _member_values(plug, tab, run, s2, idx2, ctx)
+        status = _member_values(tab, run, s2, idx2, ctx)
         if status != 0:  # no action is chosen on a non-finite value
             return a2, status
         if given < 0:
-            a2 = np.int64(_choose(plug, tab, run, idx2, ctx.epsilon))
+            a2 = np.int64(_choose(tab, run, idx2, ctx.epsilon))
             if not 0 <= a2 < run.qs.shape[1]:  # nothing learns from another state's Q
                 return a2, np.int64(BAD_RULE_ACTION)
         else:
             a2 = np.int64(given)
-        _chosen(plug, tab, run, s2, idx2, ctx, a2)
+        _chosen(tab, run, s2, idx2, ctx, a2)
     status = np.int64(0)
     for m in range(run.q.shape[0]):
         view = learner_view(members, m, run)
-        b = np.int64(plug.target_of(members, m, run.qs[m], a2, terminal, ctx, view))
+        b = np.int64(target_of(members, m, run.qs[m], a2, terminal, ctx, view))
         step = Transition(s, a, s2, b, terminal, idx, idx2)
         lo, hi = members.first[m], members.first[m + 1]
         for i in range(lo, hi):
             advisor = advisor_view(adv, i, run)
-            phi_before = plug.learn_of(adv, i, step, ctx, advisor)  # Φ_t(s, a); Eqs. 10-12
-            f = plug.shaping_of(adv, i, step, phi_before, ctx, advisor)  # e.g. Eq. 13
+            phi_before = learn_of(adv, i, step, ctx, advisor)  # Φ_t(s, a); Eqs. 10-12
+            f = shaping_of(adv, i, step, phi_before, ctx, advisor)  # e.g. Eq. 13
             if not (np.isfinite(f) and np.isfinite(phi_before)):
                 status = np.int64(NONFINITE_ADVICE + i)
-            run.f_out[i] = plug.weigh(tr.weight[i], f)  # f_i = w_i(e) F_i
+            run.f_out[i] = weigh(tr.weight[i], f)  # f_i = w_i(e) F_i
         # the rule's F from every f_i (sum: F = Σ_i f_i)
-        f_total = plug.combine_shaping(adv, run.f_out[lo:hi], tr.rule_state)
+        f_total = combine_shaping(adv, run.f_out[lo:hi], tr.rule_state)
         # the learner on R + F (Sarsa: Eqs. 4-6)
-        delta, cut = plug.update_of(members, m, step, reward, f_total, a2, alpha, ctx, view)
+        delta, cut = update_of(members, m, step, reward, f_total, a2, alpha, ctx, view)
         if not np.isfinite(delta) and status == 0:
             status = np.int64(NONFINITE_Q)
         if cut:  # Watkins: the member's traces were cut, and so are its advisors' Φ's
@@ -392,3 +395,8 @@ def transition(plug, tab, run, alpha, s, a, reward, s2, terminal, given):
                 if tr.phi_count[i] > 0:
                     reset_traces(tr.phi_trace[i], tr.phi_list[i], tr.phi_count[i:i + 1])
     return a2, status
+
+
+#: The step's functions that call plugins, which :func:`advice.kernels.instantiate` copies.
+TEMPLATES = ("_nonfinite_bias", "_member_values", "_choose", "_chosen", "first_action",
+             "transition")

@@ -327,9 +327,9 @@ def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], c
     lines = [
         *header_source(f"the learning step for one set of plugins ({FORMAT})", key, labels,
                        "from advice import kernels"),
-        "from advice.step import Plugins",
-        "",
-        "# Set as globals before the first call: signal_<i>, potential_<i>, bias_<i>, learn_<i>,",
+        "# The step's and the loop's plugins by name (advice.step.PLUGINS,",
+        "# advice.kernels.PLUGINS), for advice.kernels.instantiate. Set as globals before the",
+        "# first call: signal_<i>, potential_<i>, bias_<i>, learn_<i>,",
         "# shaping_<i> of advisor i; target_<m>, update_<m> of member m's learner;",
         "# rule_shaping and rule_bias of the combination rule; select of the ensemble rule;",
         "# follow (the diagnostics' counts, or nothing); feat_index and feat_covers;",
@@ -342,44 +342,72 @@ def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], c
         "",
         *learner_dispatch_source(learners),
         "",
+        "",
+        *given_source(),
+        "",
     ]
-    plugins = ("Plugins(env_step, env_reset, feat_index, feat_covers, bias_of, learn_of, "
-               "shaping_of, weigh, combine_shaping, combine_bias, follow_of, target_of, "
-               "update_of, select_of)")
-    lines += entry_points_source(plugins, cache)
+    lines += entry_points_source(cache)
     return "\n".join(lines)
 
 
-def entry_points_source(plugins: str, cache: bool) -> list[str]:
-    """Source lines of a generated step's entry points: for each entry of
-    :data:`advice.kernels.ENTRIES` a compiled function that calls ``kernels.<entry>`` with
-    the :class:`advice.step.Plugins` built by the expression ``plugins`` and its own
-    arguments.
+def given_source() -> list[str]:
+    """Source lines of ``env_step_of``, ``env_reset_of``, ``feat_index_of`` and
+    ``feat_covers_of`` (:data:`advice.kernels.PLUGINS`): the environment's and the features'
+    kernels (globals ``env_step``, ``env_reset``, ``feat_index``, ``feat_covers``)."""
+    return [
+        '@njit(inline="always")',
+        "def env_step_of(adv, state, action, params, rng):",
+        "    return env_step(state, action, params, rng)",
+        "",
+        "",
+        '@njit(inline="always")',
+        "def env_reset_of(adv, state, params, rng):",
+        "    env_reset(state, params, rng)",
+        "",
+        "",
+        '@njit(inline="always")',
+        "def feat_index_of(adv, state, params, idx):",
+        "    feat_index(state, params, idx)",
+        "",
+        "",
+        '@njit(inline="always")',
+        "def feat_covers_of(adv, idx, n_features):",
+        "    return feat_covers(idx, n_features)",
+    ]
+
+
+def entry_points_source(cache: bool, suffix: str = "", scope: str = "globals()") -> list[str]:
+    """Source lines of a generated step's entry points: the loop's copies bound to the
+    module's plugins (:func:`advice.kernels.instantiate`), and for each entry of
+    :data:`advice.kernels.ENTRIES` a compiled function ``<entry><suffix>`` that calls its
+    copy with its own arguments. ``scope`` is the expression of the plugins' names.
 
     Raises:
-        RuntimeError: an entry's parameters in :mod:`advice.kernels` are not ``plug`` and
-            those :data:`advice.kernels.ENTRIES` lists, in that order.
+        RuntimeError: an entry's parameters in :mod:`advice.kernels` are not those
+            :data:`advice.kernels.ENTRIES` lists, in that order.
     """
-    lines = []
+    lines = ["", f"loop{suffix} = kernels.instantiate({scope})  # the loop bound to the above"]
+    for entry in step_kernels.ENTRIES:
+        lines.append(f"{entry}_copy{suffix} = loop{suffix}[{entry!r}]")
     for entry, (params, nogil) in step_kernels.ENTRIES.items():
         check_entry(entry)
         args = ", ".join(params)
         options = f"cache={cache}, nogil=True" if nogil else f"cache={cache}"
         lines += [
             "",
-            f"@njit({options})",
-            f"def {entry}({args}):",
-            f"    kernels.{entry}({plugins}, {args})",
             "",
+            f"@njit({options})",
+            f"def {entry}{suffix}({args}):",
+            f"    {entry}_copy{suffix}({args})",
         ]
     return lines
 
 
 def check_entry(entry: str) -> None:
-    """Raise RuntimeError if ``advice.kernels.<entry>`` does not take ``plug`` and then the
-    parameters :data:`advice.kernels.ENTRIES` gives it (what the generators write)."""
+    """Raise RuntimeError if ``advice.kernels.<entry>`` does not take the parameters
+    :data:`advice.kernels.ENTRIES` gives it (what the generators write)."""
     params = list(inspect.signature(getattr(step_kernels, entry).py_func).parameters)
-    expected = ["plug", *step_kernels.ENTRIES[entry][0]]
+    expected = list(step_kernels.ENTRIES[entry][0])
     if params != expected:
         raise RuntimeError(
             f"advice.kernels.{entry} takes {params}; the generated entry points pass {expected}"
