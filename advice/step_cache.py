@@ -248,13 +248,13 @@ def combine_source(unit_weights: bool) -> list[str]:
     ]
 
 
-def dispatch_source(n: int, table: bool = False) -> list[str]:
+def dispatch_source(n: int) -> list[str]:
     """Source lines of ``bias_of``, ``learn_of`` and ``shaping_of``: the dispatch by advisor
     index ``i`` to advisor i's method kernels (``bias_<i>``, ``learn_<i>``, ``shaping_<i>``),
     each given its signal and potential (``signal_<i>``, ``potential_<i>``), for ``n``
-    advisors. With ``table`` each takes the advisors' table first (``bias_of(table, i, ...)``,
-    as :mod:`advice.kernels` calls it; the generic step finds its kernels there), unused here."""
-    first = "table, " if table else ""
+    advisors. Each takes the advisors' table first (``bias_of(table, i, ...)``, as
+    :mod:`advice.step` calls it; the generic step finds its kernels there), unused here."""
+    first = "table, "
     lines = ['@njit(inline="always")', f"def bias_of({first}i, state, idx, ctx, adv, qs):"]
     for i in range(n):
         lines += [f"    {'if' if i == 0 else 'elif'} i == {i}:",
@@ -336,7 +336,7 @@ def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], c
         "# env_step and env_reset.",
         "",
         "",
-        *dispatch_source(n_advisors, table=True),
+        *dispatch_source(n_advisors),
         *combine_source(unit_weights),
         "",
         "",
