@@ -17,7 +17,7 @@ import numba
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
-from advice import generic_step, kernels, python_loop, tiers
+from advice import generic_step, kernels, python_loop, step_cache, tiers
 from advice.advisor import Advisor
 from advice.batch_inputs import action_batch, flag_batch, reward_batch, state_batch
 from advice.combinations import CombinationRule, combinations
@@ -751,7 +751,8 @@ class SarsaAgent:
             return
         entry = self._entries.get(dispatcher)
         if entry is None:
-            dispatcher(*args)
+            with step_cache.compiling(dispatcher):
+                dispatcher(*args)
             signature = tuple(numba.typeof(a) for a in args)
             self._entries[dispatcher] = dispatcher.overloads[signature].entry_point
             return

@@ -39,7 +39,8 @@ def _borrow(context, builder, ty, value):
         return out
     # Anything else (scalars, functions) is passed on; a counted object gets its own reference,
     # as the caller will release the result.
-    context.nrt.incref(builder, ty, value)
+    if context.enable_nrt:
+        context.nrt.incref(builder, ty, value)
     return value
 
 

@@ -59,7 +59,7 @@ __all__ = [
     "kernel_address", "generic_module", "supports",
 ]
 
-FORMAT = "advice-generic-v4"  # bump when the generated sources' shape changes
+FORMAT = "advice-generic-v5"  # bump when the generated sources' shape changes
 LOOP_PREFIX = "advice_generic_"
 FN_PREFIX = "advice_fn_"
 MAX_ADVISORS = 8  #: Advisors one generic step serves (its kernel tuples are padded to this).
@@ -74,6 +74,9 @@ warnings.filterwarnings("ignore", category=NumbaExperimentalFeatureWarning)
 ADVISOR_ROLES = ("bias", "learn", "shaping", "signal", "potential")
 #: Rows of :attr:`GenericMembers.kernels`: the members' learners' kernels, and the rule's.
 MEMBER_ROLES = ("target", "update", "select")
+#: The step's functions the generic loop calls rather than inlines (once an episode: the
+#: call costs nothing measurable, and not copying its code saves a sixth of the compilation).
+APART = ("first_action",)
 #: Roles of the kernels the loop is given in :attr:`GenericTable.given`, in order.
 GIVEN_ROLES = ("env_step", "env_reset", "feat_index", "feat_covers")
 
@@ -393,9 +396,13 @@ def _loop_source(key: str, cache: bool) -> list[str]:
             f"    return call_{role}(adv.given[{k}], {params})",
             "",
         ]
-    lines += step_cache.entry_points_source(cache)
+    # The loop counts no references (compiled with _nrt=False: numba's reference counts are
+    # most of a large step's compilation); its scratch is allocated and released by hand
+    # (advice.scratch).
+    lines += step_cache.entry_points_source(cache, nrt=False, apart=APART)
     lines += step_cache.entry_points_source(
-        cache, DIAGNOSTICS, f'dict(globals(), follow_of=follow_of{DIAGNOSTICS})')
+        cache, DIAGNOSTICS, f'dict(globals(), follow_of=follow_of{DIAGNOSTICS})', nrt=False,
+        apart=APART)
     return "\n".join(lines)
 
 
@@ -500,7 +507,7 @@ class GenericStep:
         if point is None:
             dispatcher = getattr(self._module, entry + self._suffix)
             signature = tuple(typeof(a) for a in full)
-            with _LOCK:
+            with _LOCK, step_cache.compiling(dispatcher):
                 dispatcher.compile(signature)
             point = self._entries[entry] = dispatcher.overloads[signature].entry_point
         point(*full)

@@ -33,6 +33,7 @@ from numba import njit
 
 from advice.borrowed import borrowed
 from advice.protocol import Traces
+from advice.scratch import release, zeros_floats, zeros_ints
 from advice.step import (
     BAD_RULE_ACTION,
     NONFINITE_ADVICE,
@@ -45,7 +46,7 @@ from advice.step import (
 
 __all__ = [
     "Task", "Learning", "Decay", "Outputs", "Batch", "ENTRIES", "run_episodes", "act_batch",
-    "learn_batch", "decay", "decay_alpha", "keep_alive", "covered", "mark_uncovered",
+    "learn_batch", "decay", "decay_alpha", "covered", "mark_uncovered",
     "NONFINITE_ADVICE", "NONFINITE_Q", "NOT_COVERED", "BAD_RULE_ACTION",
     "EXPONENTIAL", "LITERAL", "CONSTANT", "PER_EPISODE", "PER_STEP", "no_env_step",
     "no_env_reset", "PLUGINS", "TEMPLATES", "instantiate",
@@ -148,12 +149,6 @@ def decay_alpha(alpha, alpha_t, r, tau, form):
     alpha[r] = decay(alpha[r], alpha_t[r] - 1, tau, form)
 
 
-@njit(cache=True, inline="never")
-def keep_alive(*arrays):
-    """Nothing: a last use that keeps ``arrays`` alive while borrowed views point into them."""
-    return None
-
-
 @njit(inline="always")
 def covered(adv, state, feat_params, idx, n_features):
     """Write the active features of ``state`` into ``idx``; whether the features cover it."""
@@ -184,11 +179,14 @@ def _run_traces(t, r):
 
 
 @njit(inline="always")
-def _scratch(n_members, n_actions, n_adv, extra):
-    """One run's float scratch: ``extra`` leading floats, then qb (A,), the rule's scratch
-    (2(A + M),), share (M,), f_out (n,), k (n,); and qs (M, A). Returns the two arrays (which
-    the caller keeps alive) and borrowed views of the parts."""
-    floats = np.zeros(extra + 3 * n_actions + 3 * n_members + 2 * n_adv)
+def _scratch(n_members, n_actions, n_adv, extra, n_ints):
+    """One run's scratch: ``extra`` leading floats, then qb (A,), the rule's scratch
+    (2(A + M),), share (M,), f_out (n,), k (n,) and qs (M, A); and ``n_ints`` int64s. Returns
+    the two vectors (which the caller releases, :func:`advice.scratch.release`: the loop may
+    be compiled without reference counts) and borrowed views of the float parts."""
+    floats = zeros_floats(extra + 3 * n_actions + 3 * n_members + 2 * n_adv
+                          + n_members * n_actions)
+    ints = zeros_ints(n_ints)
     o = extra
     qb = borrowed(floats[o:o + n_actions])
     o += n_actions
@@ -199,8 +197,9 @@ def _scratch(n_members, n_actions, n_adv, extra):
     f_out = borrowed(floats[o:o + n_adv])
     o += n_adv
     k = borrowed(floats[o:o + n_adv])
-    values = np.zeros((n_members, n_actions))
-    return floats, values, qb, scratch, share, f_out, k, borrowed(values)
+    o += n_adv
+    qs = borrowed(floats[o:o + n_members * n_actions].reshape((n_members, n_actions)))
+    return floats, ints, qb, scratch, share, f_out, k, qs
 
 
 @njit(inline="always")
@@ -227,13 +226,12 @@ def run_episodes(tab, task, state, schedule, first_episode, n_episodes, out):
     tab, task, state, out = borrowed((tab, task, state, out))
     alpha, alpha_t, status = state.alpha, state.alpha_t, state.status
     for r in range(state.q.shape[0]):
-        floats, values, qb, scratch, share, f_out, k, qs = _scratch(
-            n_members, n_actions, n_adv, 2 * d + n_adv)
+        floats, ints, qb, scratch, share, f_out, k, qs = _scratch(
+            n_members, n_actions, n_adv, 2 * d + n_adv, 2 * n_active)
         s = borrowed(floats[:d])
         s2 = borrowed(floats[d:2 * d])
         f_sum = borrowed(floats[2 * d:2 * d + n_adv])  # f's sum over the episode
-        ints = np.zeros(2 * n_active, dtype=np.int64)  # scratch: active features of s, s'
-        idx = borrowed(ints[:n_active])
+        idx = borrowed(ints[:n_active])  # the active features of s, s'
         idx2 = borrowed(ints[n_active:])
         run = borrowed(_view(state, r, idx, idx2, qs, qb, scratch, share, f_out, k))
         tr = run.tr
@@ -292,7 +290,8 @@ def run_episodes(tab, task, state, schedule, first_episode, n_episodes, out):
             tr.episode[0] += 1
             if every == PER_EPISODE:
                 decay_alpha(alpha, alpha_t, r, tau, form)
-        keep_alive(floats, values, ints)  # the scratch the borrowed views point into
+        release(floats)  # the scratch the borrowed views point into
+        release(ints)
 
 
 @njit(inline="always")
@@ -304,7 +303,8 @@ def act_batch(tab, feat_params, state, states, active, idx, actions):
     ``BAD_RULE_ACTION``.
     """
     n_members, n_actions, n_adv = state.q.shape[1], state.q.shape[3], state.phi.shape[1]
-    floats, values, qb, scratch, share, f_out, k, qs = _scratch(n_members, n_actions, n_adv, 0)
+    floats, ints, qb, scratch, share, f_out, k, qs = _scratch(n_members, n_actions, n_adv,
+                                                              0, 0)
     tab, feat_params, state, states, active, idx, actions = borrowed(
         (tab, feat_params, state, states, active, idx, actions))
     status = state.status
@@ -314,7 +314,8 @@ def act_batch(tab, feat_params, state, states, active, idx, actions):
             continue
         run = _view(state, r, idx[r], idx[r], qs, qb, scratch, share, f_out, k)
         actions[r], status[r] = first_action(tab, run, states[r])
-    keep_alive(floats, values)
+    release(floats)
+    release(ints)
 
 
 @njit(inline="always")
@@ -328,7 +329,8 @@ def learn_batch(tab, feat_params, state, batch, idx, idx2, next_actions, f_out):
     ``NOT_COVERED`` and no run learns.
     """
     n_members, n_actions, n_adv = state.q.shape[1], state.q.shape[3], state.phi.shape[1]
-    floats, values, qb, scratch, share, f_run, k, qs = _scratch(n_members, n_actions, n_adv, 0)
+    floats, ints, qb, scratch, share, f_run, k, qs = _scratch(n_members, n_actions, n_adv,
+                                                              0, 0)
     tab, feat_params, state, batch, idx, idx2, next_actions, f_out = borrowed(
         (tab, feat_params, state, batch, idx, idx2, next_actions, f_out))
     status, active, n_features = state.status, batch.active, state.q.shape[2]
@@ -343,7 +345,8 @@ def learn_batch(tab, feat_params, state, batch, idx, idx2, next_actions, f_out):
             tab, run, state.alpha[r], batch.states[r], batch.actions[r],
             batch.rewards[r], batch.next_states[r], batch.terminal[r], next_actions[r],
         )
-    keep_alive(floats, values)
+    release(floats)
+    release(ints)
 
 
 @njit(cache=True)
@@ -357,13 +360,16 @@ def no_env_reset(state, params, rng):
     """The Python API's step has no environment: its ``env_reset`` (never called)."""
 
 
-def instantiate(scope: dict) -> dict:
+def instantiate(scope: dict, apart: tuple[str, ...] = ()) -> dict:
     """Copies of the step's and the loop's functions that call plugins (:data:`TEMPLATES`,
     :data:`advice.step.TEMPLATES`), bound to the plugins ``scope`` defines (:data:`PLUGINS`,
     :data:`advice.step.PLUGINS`: a generated module's globals), by name.
 
     Each copy is the same code compiled inline (``inline="always"``) with globals in which
-    the plugins' names are ``scope``'s and the other templates' names are their copies.
+    the plugins' names are ``scope``'s and the other templates' names are their copies; the
+    templates named in ``apart`` are compiled as functions of their own, called, not inlined
+    (numba copies an inlined function's code into every caller: a function called once an
+    episode costs nothing apart, and its code is compiled once for every entry point).
 
     Raises:
         KeyError: ``scope`` lacks one of the plugins' names.
@@ -386,6 +392,6 @@ def instantiate(scope: dict) -> dict:
                                       fn.__closure__)
             copy.__qualname__ = fn.__qualname__
             copy.__module__ = fn.__module__
-            copies[name] = njit(inline="always")(copy)
+            copies[name] = njit(copy) if name in apart else njit(inline="always")(copy)
     merged.update(copies)
     return copies

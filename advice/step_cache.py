@@ -29,6 +29,7 @@ moves them. An unwritable cache directory falls back to compiling in memory, wit
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import inspect
@@ -52,6 +53,11 @@ import numba
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no machine-wide lock
+    fcntl = None
+
 from advice import kernels as step_kernels
 from advice import step
 
@@ -60,10 +66,10 @@ __all__ = [
     "clear", "combine_source", "entry_points_source", "library_fingerprint", "inlined",
     "write_module", "in_memory_module", "dispatch_source", "header_source", "load_step",
     "load_module", "check_trusted", "guard_cache", "UntrustedCacheError", "LearnerSlot",
-    "learner_dispatch_source", "check_entry",
+    "learner_dispatch_source", "check_entry", "entry_point", "own_kernel", "compiling",
 ]
 
-FORMAT = "advice-step-v5"  # bump when the generated source's shape changes
+FORMAT = "advice-step-v6"  # bump when the generated source's shape changes
 PREFIX = "advice_step_"
 
 
@@ -291,6 +297,7 @@ def header_source(title: str, key: str, labels: list[str], kernels_import: str) 
         "from numba import njit",
         "",
         kernels_import,
+        "from advice.step_cache import entry_point",
         "",
     ]
 
@@ -323,7 +330,7 @@ def learner_dispatch_source(learners: list[LearnerSlot]) -> list[str]:
 
 
 def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], cache: bool,
-                 unit_weights: bool = False):
+                 unit_weights: bool = False, nrt: bool = True):
     lines = [
         *header_source(f"the learning step for one set of plugins ({FORMAT})", key, labels,
                        "from advice import kernels"),
@@ -346,7 +353,7 @@ def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], c
         *given_source(),
         "",
     ]
-    lines += entry_points_source(cache)
+    lines += entry_points_source(cache, nrt=nrt)
     return "\n".join(lines)
 
 
@@ -376,31 +383,70 @@ def given_source() -> list[str]:
     ]
 
 
-def entry_points_source(cache: bool, suffix: str = "", scope: str = "globals()") -> list[str]:
+def entry_points_source(cache: bool, suffix: str = "", scope: str = "globals()",
+                        nrt: bool = True, apart: tuple[str, ...] = ()) -> list[str]:
     """Source lines of a generated step's entry points: the loop's copies bound to the
     module's plugins (:func:`advice.kernels.instantiate`), and for each entry of
-    :data:`advice.kernels.ENTRIES` a compiled function ``<entry><suffix>`` that calls its
-    copy with its own arguments. ``scope`` is the expression of the plugins' names.
+    :data:`advice.kernels.ENTRIES` the compiled function ``<entry><suffix>``, the entry's copy
+    itself (:func:`entry_point`). ``scope`` is the expression of the plugins' names; ``nrt``
+    and ``apart`` as :func:`entry_point` and :func:`advice.kernels.instantiate` take them.
 
     Raises:
         RuntimeError: an entry's parameters in :mod:`advice.kernels` are not those
             :data:`advice.kernels.ENTRIES` lists, in that order.
     """
-    lines = ["", f"loop{suffix} = kernels.instantiate({scope})  # the loop bound to the above"]
-    for entry in step_kernels.ENTRIES:
-        lines.append(f"{entry}_copy{suffix} = loop{suffix}[{entry!r}]")
-    for entry, (params, nogil) in step_kernels.ENTRIES.items():
+    lines = ["", f"loop{suffix} = kernels.instantiate({scope}, {apart!r})  # bound to the above"]
+    for entry, (_, nogil) in step_kernels.ENTRIES.items():
         check_entry(entry)
-        args = ", ".join(params)
-        options = f"cache={cache}, nogil=True" if nogil else f"cache={cache}"
-        lines += [
-            "",
-            "",
-            f"@njit({options})",
-            f"def {entry}{suffix}({args}):",
-            f"    {entry}_copy{suffix}({args})",
-        ]
+        lines.append(f"{entry}{suffix} = entry_point(loop{suffix}, {entry!r}, __file__, "
+                     f"{suffix!r}, cache={cache}, nogil={nogil}, nrt={nrt})")
     return lines
+
+
+def entry_point(loop: dict, entry: str, filename: str, suffix: str, cache: bool,
+                nogil: bool, nrt: bool = True) -> Dispatcher:
+    """The compiled entry point ``<entry><suffix>`` of a generated module: the loop's copy of
+    ``entry`` (``loop``, :func:`advice.kernels.instantiate`) compiled as a function of the
+    module's file ``filename``.
+
+    The copy itself is compiled, not a function calling it inline: inlining makes numba copy
+    the loop's whole intermediate code once more, about a third of the step's compilation.
+    Named after the module's file (and ``entry + suffix``), it has its own numba cache entry
+    beside the module's other functions. ``nrt=False`` compiles it without numba's reference
+    counting (the generic step's loop, which allocates nothing itself).
+    """
+    fn = loop[entry].py_func
+    name = entry + suffix
+    code = fn.__code__.replace(co_filename=filename, co_name=name, co_qualname=name)
+    copy = types.FunctionType(code, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = name
+    if not nrt:
+        return numba.njit(cache=cache, nogil=nogil, _nrt=False)(copy)
+    return numba.njit(cache=cache, nogil=nogil)(copy)
+
+
+@contextlib.contextmanager
+def compiling(dispatcher: Any):
+    """Hold the machine-wide lock of compiling ``dispatcher`` (an entry point of a generated
+    module): a second process that needs the same compilation waits for the first and then
+    loads it from numba's cache instead of compiling it again (two workers of a study, two
+    test processes). No lock where the cache folder cannot be written or there is no
+    ``flock``."""
+    func = getattr(dispatcher, "py_func", None)
+    if fcntl is None or func is None:
+        yield
+        return
+    name = f".{Path(func.__code__.co_filename).stem}.{func.__qualname__}.lock"
+    try:
+        fd = os.open(cache_dir() / name, os.O_CREAT | os.O_RDWR, 0o600)
+    except OSError:
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # and with it the lock
 
 
 def check_entry(entry: str) -> None:
@@ -469,13 +515,45 @@ def specialised_step(
         kernels[f"update_{m}"] = learner.update
     unit = bool(unit_weights)
     n_learners = 1 if shared else len(learners)
+    every = [*kernels.values(), *[getattr(s, n) for s in slots for n in SLOT_KERNELS]]
+    nrt = not all(own_kernel(k) for k in every)
 
     def source(key, labels, cache):
-        return _source_text(key, len(slots), learners, labels, cache, unit)
+        return _source_text(key, len(slots), learners, labels, cache, unit, nrt)
 
     inline = ("rule_shaping", "rule_bias", "select",
               *[f"{k}_{m}" for m in range(n_learners) for k in ("target", "update")])
-    return load_step(kernels, slots, source, salt=f"unit_weights:{unit}\n", inline=inline)
+    return load_step(kernels, slots, source, salt=f"unit_weights:{unit}\nnrt:{nrt}\n",
+                     inline=inline)
+
+
+def own_kernel(kernel: Any) -> bool:
+    """Whether ``kernel`` is this distribution's own (the library's, or its domains'
+    plugins'), none of which allocates an array: a specialised step of only such kernels is
+    compiled without numba's reference counts (:func:`entry_point`), about a third faster to
+    compile; one with any other kernel (which might allocate) counts them, as before."""
+    module = getattr(getattr(kernel, "py_func", kernel), "__module__", None) or ""
+    return module.split(".")[0] in _own_packages()
+
+
+def _own_packages() -> frozenset:
+    if not _OWN:
+        from advice import domain_plugins
+
+        packages = {"advice"}
+        for group in ("potential_advice.signals", "potential_advice.potentials"):
+            try:
+                declared = domain_plugins.declared(group)
+            except Exception:  # noqa: BLE001 - not installed: only the library's own
+                declared = {}
+            packages |= {value.split(":")[0].split(".")[0] for value in declared.values()}
+        _OWN.append(frozenset(packages))
+    return _OWN[0]
+
+
+_OWN: list[frozenset] = []
+#: The fields of a :class:`Slot` that are kernels.
+SLOT_KERNELS = ("bias", "learn", "shaping", "signal", "potential")
 
 
 def load_step(
@@ -692,6 +770,7 @@ def in_memory_module(name: str, text: str, kernels: dict) -> types.ModuleType:
     linecache.cache[filename] = (len(text), None, text.splitlines(True), filename)
     module = types.ModuleType(name)
     module.__dict__.update(kernels)
+    module.__file__ = filename
     sys.modules[name] = module
     exec(compile(text, filename, "exec"), module.__dict__)  # noqa: S102 - our own source
     return module

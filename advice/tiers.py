@@ -30,6 +30,8 @@ from typing import Any
 from numba import typeof
 from numba.core.dispatcher import Dispatcher
 
+from advice import step_cache
+
 __all__ = ["JIT_CHOICES", "PROMOTE_AFTER", "jit_choice", "compiled", "Promotion"]
 
 JIT_CHOICES = ("auto", "generic", "specialised")
@@ -92,7 +94,8 @@ class Promotion:
 
     def _compile(self) -> None:
         try:
-            self.dispatcher.compile(self._signature)
+            with step_cache.compiling(self.dispatcher):
+                self.dispatcher.compile(self._signature)
             point = self.dispatcher.overloads[self._signature].entry_point
             self._entries[self.dispatcher] = point
         except BaseException as exc:  # noqa: BLE001 - reported where the step is swapped

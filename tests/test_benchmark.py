@@ -176,7 +176,10 @@ def test_baseline_with_library_streams_reproduces_the_library_exactly(variant):
 
 
 def test_run_benchmark_on_a_tiny_config():
-    rows = run_benchmark(runs=2, episodes=3, baseline_steps=50, size=4, threads=2)
+    # The generic tier as "the library": the test is of the benchmark, not of a compilation
+    # of a specialised step per variant (tests/test_tiers.py pins the two tiers together).
+    rows = run_benchmark(runs=2, episodes=3, baseline_steps=50, size=4, threads=2,
+                         jit="generic")
     assert [row["variant"] for row in rows] == list(VARIANTS)
     for row in rows:
         assert row["library_1_rate"] > 0 and row["library_n_rate"] > 0
@@ -201,7 +204,8 @@ def test_time_figure_on_a_tiny_config():
 
 def test_main_prints_the_table(capsys):
     argv = ["--task", "grid", "--runs", "2", "--episodes", "2", "--baseline-steps", "20",
-            "--size", "4", "--variants", "base", "dynamic-pb-vf", "--no-figure"]
+            "--size", "4", "--variants", "base", "dynamic-pb-vf", "--no-figure", "--jit",
+            "generic"]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "| variant | library 1 thread | library " in out
@@ -423,7 +427,7 @@ def test_cart_pole_baseline_rejects_what_it_does_not_implement():
 def test_run_cart_pole_benchmark_on_a_tiny_config():
     rows = bcp.run_cart_pole_benchmark(
         ("dynamic-pb-vf", "non-pb-advice"), runs=2, episodes=2, min_steps=300,
-        baseline_steps=100, threads=2, config=TINY,
+        baseline_steps=100, threads=2, config=TINY, jit="generic",
     )
     assert [row["variant"] for row in rows] == ["dynamic-pb-vf", "non-pb-advice"]
     for row in rows:
@@ -455,7 +459,7 @@ def test_main_runs_the_cart_pole_benchmark(capsys):
     argv = ["--task", "cart-pole", "--runs", "2", "--cart-pole-episodes", "2",
             "--cart-pole-min-steps", "100", "--cart-pole-baseline-steps", "50",
             "--cart-pole-max-steps", "60", "--cart-pole-variants", "dynamic-pb-vf",
-            "--no-table"]
+            "--no-table", "--jit", "generic"]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "| variant | γ | library 1 thread | library " in out

@@ -103,6 +103,9 @@ def test_two_processes_compiling_the_same_step_at_once_both_succeed(tmp_path):
     both = [_start(tmp_path, cache), _start(tmp_path, cache)]
     one, two = (_result(p) for p in both)
     assert one["steps"] == two["steps"] and one["shaping"] == two["shaping"]
+    # One compiles, holding the machine-wide lock (step_cache.compiling); the other waits
+    # for it and loads what it compiled.
+    assert one["misses"] + two["misses"] == 1 and one["hits"] + two["hits"] == 1
     assert len(list(cache.glob("advice_step_*.py"))) == 1
     assert not list(cache.glob(".advice_step_*.tmp"))
     again = _run(tmp_path, cache)

@@ -179,17 +179,20 @@ def test_unit_weights_step_gives_the_general_steps_results_bit_for_bit():
     """w × x = x: the step without weights and the one with w = 1 learn the same Q and Φ."""
     from envs.grid_world import GridWorldEnv
 
-    def run(weight):
+    def run(weight, jit):
         agent = SarsaAgent(
             4, one_hot((5, 5)), [dynamic(weight=weight), Advisor("static-pb", potential=
                                                                  "grid/x-plus-y-v0")],
-            runs=3, gamma=GAMMA, epsilon=0.1, seed=7, jit="specialised",
+            runs=3, gamma=GAMMA, epsilon=0.1, seed=7, jit=jit,
         )
         log = agent.run(GridWorldEnv(size=5, max_steps=200), 8, progress=False)
         return agent, log
 
-    unit_agent, unit_log = run(1.0)
-    general_agent, general_log = run(Weight.linear(1.0, 1.0, 4))
+    # The general step with weights that stay 1: the generic tier's, which multiplies by the
+    # weights as the general specialised step does (tests/test_tiers.py pins the two tiers
+    # together), without a second specialised compilation.
+    unit_agent, unit_log = run(1.0, "specialised")
+    general_agent, general_log = run(Weight.linear(1.0, 1.0, 4), "generic")
     assert unit_agent._unit_weights and not general_agent._unit_weights
     np.testing.assert_array_equal(unit_log.steps, general_log.steps)
     np.testing.assert_array_equal(unit_log.shaping, general_log.shaping)

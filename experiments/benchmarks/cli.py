@@ -64,6 +64,11 @@ def _parser() -> argparse.ArgumentParser:
         "--threads", type=int, default=None,
         help="threads of the multi-threaded library timings (default: all cores)",
     )
+    parser.add_argument(
+        "--jit", choices=("specialised", "generic"), default="specialised",
+        help="the tier timed as the library in the grid and cart-pole loops (default "
+             "specialised, what long runs use; the generic step's rate is printed beside it)",
+    )
     grid = parser.add_argument_group("grid world")
     grid.add_argument(
         "--episodes", type=int, default=100,
@@ -137,7 +142,7 @@ def _grid(args) -> list[dict]:
     rows = run_benchmark(
         args.variants, runs=args.runs, episodes=args.episodes,
         baseline_steps=args.baseline_steps, size=args.size, seed=args.seed,
-        threads=args.threads, log=print,
+        threads=args.threads, log=print, jit=args.jit,
     )
     print()
     print(format_table(rows))
@@ -188,7 +193,7 @@ def _cart_pole(args) -> list[dict]:
     rows = timing.run_cart_pole_benchmark(
         args.cart_pole_variants, runs=args.runs, episodes=args.cart_pole_episodes,
         min_steps=args.cart_pole_min_steps, baseline_steps=args.cart_pole_baseline_steps,
-        threads=args.threads, config=config, log=print,
+        threads=args.threads, config=config, log=print, jit=args.jit,
     )
     print()
     print(timing.format_cart_pole_table(rows))

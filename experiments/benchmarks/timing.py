@@ -288,6 +288,7 @@ def run_benchmark(
     seed: int = 0,
     threads: int | None = None,
     log: Callable[[str], None] | None = None,
+    jit: str = "specialised",
 ) -> list[dict]:
     """Time the library loop (1 thread and ``threads``) and the plain baseline on each variant.
 
@@ -300,6 +301,8 @@ def run_benchmark(
         seed: Root seed of both agents.
         threads: Threads of the multi-threaded library timing (default: all cores).
         log: Called with a progress line after each variant (e.g. ``print``).
+        jit: The tier timed as "the library" (``specialised``, the one long runs use; the
+            generic step is timed beside it in every case, ``generic_1_rate``).
 
     Returns:
         One row per variant: ``variant``; ``library_steps``; ``library_1_rate`` and
@@ -315,8 +318,8 @@ def run_benchmark(
     """
     rows = []
     for variant in variants:
-        one = time_library(variant, runs, episodes, size, seed, threads=1)
-        lib = time_library(variant, runs, episodes, size, seed, threads=threads)
+        one = time_library(variant, runs, episodes, size, seed, threads=1, jit=jit)
+        lib = time_library(variant, runs, episodes, size, seed, threads=threads, jit=jit)
         generic = time_library(variant, runs, episodes, size, seed, threads=1, jit="generic")
         base = time_baseline(variant, runs=runs, min_steps=baseline_steps, size=size, seed=seed)
         k = base["lengths"].shape[1]
@@ -531,6 +534,7 @@ def run_cart_pole_benchmark(
     threads: int | None = None,
     config: CartPoleConfig | None = None,
     log: Callable[[str], None] | None = None,
+    jit: str = "specialised",
 ) -> list[dict]:
     """Time the library loop (1 thread and ``threads``) and the plain baseline on each variant.
 
@@ -547,6 +551,7 @@ def run_cart_pole_benchmark(
         config: The experiment's settings (default :class:`CartPoleConfig`); its ``runs``
             is replaced by ``runs``.
         log: Called with a progress line after each variant (e.g. ``print``).
+        jit: The tier timed as "the library" (as :func:`run_benchmark` takes it).
 
     Returns:
         One row per variant: ``variant``, ``gamma``; ``library_1_rate`` and
@@ -568,8 +573,8 @@ def run_cart_pole_benchmark(
             runs=runs, episodes=episodes, min_steps=min_steps,
             max_episodes=max(200, 10 * episodes), config=config,
         )
-        one = time_cart_pole_library(variant, gamma, threads=1, **kwargs)
-        many = time_cart_pole_library(variant, gamma, threads=threads, **kwargs)
+        one = time_cart_pole_library(variant, gamma, threads=1, jit=jit, **kwargs)
+        many = time_cart_pole_library(variant, gamma, threads=threads, jit=jit, **kwargs)
         generic = time_cart_pole_library(variant, gamma, threads=1, jit="generic", **kwargs)
         base = time_cart_pole_baseline(
             variant, gamma, runs=runs, min_steps=baseline_steps, config=config
