@@ -88,8 +88,11 @@ class Promotion:
         self._entries = entries
         self._done = threading.Event()
         self.error: BaseException | None = None
+        # Not a daemon: a process that ends while the specialised step compiles waits for it
+        # (at most the compilation's ~10-20 s), so that numba's cache gets it and the next
+        # process starts on it, instead of compiling it in the background again.
         self._thread = threading.Thread(target=self._compile, name="advice-promotion",
-                                        daemon=True)
+                                        daemon=False)
         self._thread.start()
 
     def _compile(self) -> None:
