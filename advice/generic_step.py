@@ -77,6 +77,9 @@ MEMBER_ROLES = ("target", "update", "select")
 #: The step's functions the generic loop calls rather than inlines (once an episode: the
 #: call costs nothing measurable, and not copying its code saves a sixth of the compilation).
 APART = ("first_action",)
+#: And those the Python API's entries (``act_batch``, ``learn_batch``) call: the transition
+#: too, compiled once for both (a call from Python costs more than the call of it).
+API_APART = ("first_action", "transition")
 #: Roles of the kernels the loop is given in :attr:`GenericTable.given`, in order.
 GIVEN_ROLES = ("env_step", "env_reset", "feat_index", "feat_covers")
 
@@ -399,10 +402,10 @@ def _loop_source(key: str, cache: bool) -> list[str]:
     # The loop counts no references (compiled with _nrt=False: numba's reference counts are
     # most of a large step's compilation); its scratch is allocated and released by hand
     # (advice.scratch).
-    lines += step_cache.entry_points_source(cache, nrt=False, apart=APART)
+    lines += step_cache.entry_points_source(cache, nrt=False, apart=APART, api_apart=API_APART)
     lines += step_cache.entry_points_source(
         cache, DIAGNOSTICS, f'dict(globals(), follow_of=follow_of{DIAGNOSTICS})', nrt=False,
-        apart=APART)
+        apart=APART, api_apart=API_APART)
     return "\n".join(lines)
 
 

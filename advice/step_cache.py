@@ -384,21 +384,28 @@ def given_source() -> list[str]:
 
 
 def entry_points_source(cache: bool, suffix: str = "", scope: str = "globals()",
-                        nrt: bool = True, apart: tuple[str, ...] = ()) -> list[str]:
+                        nrt: bool = True, apart: tuple[str, ...] = (),
+                        api_apart: tuple[str, ...] | None = None) -> list[str]:
     """Source lines of a generated step's entry points: the loop's copies bound to the
     module's plugins (:func:`advice.kernels.instantiate`), and for each entry of
     :data:`advice.kernels.ENTRIES` the compiled function ``<entry><suffix>``, the entry's copy
     itself (:func:`entry_point`). ``scope`` is the expression of the plugins' names; ``nrt``
-    and ``apart`` as :func:`entry_point` and :func:`advice.kernels.instantiate` take them.
+    and ``apart`` as :func:`entry_point` and :func:`advice.kernels.instantiate` take them;
+    ``api_apart`` (default ``apart``) the functions the Python API's entries (``act_batch``,
+    ``learn_batch``) call rather than inline.
 
     Raises:
         RuntimeError: an entry's parameters in :mod:`advice.kernels` are not those
             :data:`advice.kernels.ENTRIES` lists, in that order.
     """
+    api_apart = apart if api_apart is None else api_apart
     lines = ["", f"loop{suffix} = kernels.instantiate({scope}, {apart!r})  # bound to the above"]
+    if api_apart != apart:
+        lines.append(f"api{suffix} = kernels.instantiate({scope}, {api_apart!r})")
     for entry, (_, nogil) in step_kernels.ENTRIES.items():
         check_entry(entry)
-        lines.append(f"{entry}{suffix} = entry_point(loop{suffix}, {entry!r}, __file__, "
+        copies = "loop" if entry == "run_episodes" or api_apart == apart else "api"
+        lines.append(f"{entry}{suffix} = entry_point({copies}{suffix}, {entry!r}, __file__, "
                      f"{suffix!r}, cache={cache}, nogil={nogil}, nrt={nrt})")
     return lines
 
