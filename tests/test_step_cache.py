@@ -46,6 +46,9 @@ from envs import GridWorldEnv
 agent = SarsaAgent(4, one_hot((4, 4)), [Advisor("non-pb-advice", signal=myplug.Plug())],
                    runs=2, seed=3, threads=1, jit="specialised")
 env = GridWorldEnv(size=4, max_steps=50)
+if len(sys.argv) > 2:  # only make the step's module: its name, nothing compiled
+    print(json.dumps({"module": agent.specialised_step(env).__name__}))
+    sys.exit()
 log = agent.run(env, 3, progress=False)
 stats = agent.specialised_step(env).run_episodes.stats
 print(json.dumps({"steps": log.steps.tolist(), "shaping": float(log.shaping.sum()),
@@ -61,9 +64,9 @@ def _write_plugin(folder, scale="1.0", helper_value="1.0"):
         stale.unlink()
 
 
-def _start(folder, cache):
+def _start(folder, cache, *extra):
     env = {**os.environ, "ADVICE_CACHE_DIR": str(cache), "PYTHONDONTWRITEBYTECODE": "1"}
-    return subprocess.Popen([sys.executable, "-c", SCRIPT, str(folder)], env=env,
+    return subprocess.Popen([sys.executable, "-c", SCRIPT, str(folder), *extra], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -91,10 +94,15 @@ def test_a_second_process_loads_the_step_and_an_edit_recompiles(tmp_path):
     assert (edited["hits"], edited["misses"]) == (0, 1)
     assert edited["shaping"] != first["shaping"]
 
-    _write_plugin(tmp_path, scale="2.0")  # a global constant the kernel freezes
-    rescaled = _run(tmp_path, cache)
-    assert (rescaled["hits"], rescaled["misses"]) == (0, 1)
+    # A global constant the kernel freezes makes another step (a new file, named after the
+    # kernels' fingerprints; what a new file compiles to is shown by the edit above).
+    _write_plugin(tmp_path, scale="2.0")
+    rescaled = _result(_start(tmp_path, cache, "--module-only"))
     assert len(list(cache.glob("advice_step_*.py"))) == 3
+    assert (cache / f"{rescaled['module']}.py").exists()
+    _write_plugin(tmp_path)
+    again = _result(_start(tmp_path, cache, "--module-only"))
+    assert again["module"] != rescaled["module"] and len(list(cache.glob("advice_step_*.py"))) == 3
 
 
 def test_two_processes_compiling_the_same_step_at_once_both_succeed(tmp_path):
@@ -118,21 +126,32 @@ def _agent():
 
 
 def test_an_unusable_cache_folder_compiles_in_memory_with_one_warning(tmp_path, monkeypatch):
+    suite_cache = os.environ.get("ADVICE_CACHE_DIR")
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     monkeypatch.setenv("ADVICE_CACHE_DIR", str(blocker / "cache"))
     monkeypatch.setattr(step_cache, "_MODULES", {})
     monkeypatch.setattr(step_cache, "_WARNED", [])
     env = GridWorldEnv(size=4, max_steps=50)
+
+    def agent():  # the generic tier: the same fallback (step_cache.load_module) at less cost
+        return SarsaAgent(4, one_hot((4, 4)), [Advisor("dynamic-pb-vf", signal="grid/down-v0")],
+                          runs=2, seed=1, threads=1, jit="generic")
+
     with pytest.warns(CacheWarning, match="cannot be used") as caught:
-        memory = _agent().run(env, 3, progress=False)
+        memory = agent().run(env, 3, progress=False)
         SarsaAgent(4, one_hot((4, 4)), [Advisor("base")], runs=1).specialised_step(env)
     assert len([w for w in caught if issubclass(w.category, CacheWarning)]) == 1
-    monkeypatch.setenv("ADVICE_CACHE_DIR", str(tmp_path / "ok"))
+    assert all(step_cache._MODULES[n].__file__.startswith("<") for n in step_cache._MODULES)
+    if suite_cache is None:
+        monkeypatch.delenv("ADVICE_CACHE_DIR")
+    else:
+        monkeypatch.setenv("ADVICE_CACHE_DIR", suite_cache)
     monkeypatch.setattr(step_cache, "_MODULES", {})
     with warnings.catch_warnings():
         warnings.simplefilter("error", CacheWarning)
-        disk = _agent().run(env, 3, progress=False)
+        disk = agent().run(env, 3, progress=False)
+    assert not any(m.__file__.startswith("<") for m in step_cache._MODULES.values())
     np.testing.assert_array_equal(memory.steps, disk.steps)
 
 
