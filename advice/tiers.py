@@ -36,10 +36,12 @@ __all__ = ["JIT_CHOICES", "PROMOTE_AFTER", "jit_choice", "compiled", "Promotion"
 
 JIT_CHOICES = ("auto", "generic", "specialised")
 #: Seconds of generic work still ahead of a run above which ``auto`` compiles the specialised
-#: step in the background. About what that compilation costs (10-20 s of one core, while the
-#: generic step keeps running): a shorter run would end before the specialised step is ready,
-#: and its compilation would only have taken a core from the run.
-PROMOTE_AFTER = 15.0
+#: step in the background. Below what that compilation costs (5-20 s of one core, while the
+#: generic step keeps running): a run that ends before the specialised step is ready waits
+#: for it at the process's end, and the next process with these plugins (a repeated command,
+#: the next cell's run) starts on it from numba's cache. A run shorter than this is not worth
+#: a core taken from it.
+PROMOTE_AFTER = 5.0
 
 
 def jit_choice(value: str | None) -> str:
