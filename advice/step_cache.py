@@ -420,7 +420,9 @@ def entry_point(loop: dict, entry: str, filename: str, suffix: str, cache: bool,
     the loop's whole intermediate code once more, about a third of the step's compilation.
     Named after the module's file (and ``entry + suffix``), it has its own numba cache entry
     beside the module's other functions. ``nrt=False`` compiles it without numba's reference
-    counting (the generic step's loop, which allocates nothing itself).
+    counting: for a loop none of whose kernels allocates (its own scratch comes from
+    :mod:`advice.scratch`), the generic one, and a specialised one made only of
+    :func:`own_kernel` kernels.
     """
     fn = loop[entry].py_func
     name = entry + suffix
