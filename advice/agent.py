@@ -609,7 +609,7 @@ class SarsaAgent:
         """The generated specialised step module for these plugins (and the environment ``ek``).
 
         While every advisor's weight is the constant 1 (the default), this is the step that
-        leaves the weights out (``step_cache.combine_source``); once one is not, the general
+        leaves the weights out (``step_source.combine_source``); once one is not, the general
         one.
         """
         unit = self._unit_weights

@@ -28,11 +28,11 @@ exactly when w = 1).
 What is cached, and under which name (in :func:`advice.step_cache.cache_dir`):
 
 * ``advice_generic_<hash>.py``: the loop's entry points, named after the library's source and
-  the compiler's versions (:func:`advice.step_cache.library_fingerprint`), one numba cache
+  the compiler's versions (:func:`advice.fingerprints.library_fingerprint`), one numba cache
   entry per entry point (the environments' and features' parameters are float64 vectors, so
   one compilation serves them all);
 * ``advice_fn_<hash>.py``: one kernel in one role, named after the kernel's fingerprint
-  (:func:`advice.step_cache.kernel_fingerprint`: its source and everything it reaches), the
+  (:func:`advice.fingerprints.kernel_fingerprint`: its source and everything it reaches), the
   role's signature and the library's fingerprint, so an edited kernel compiles anew and an
   unchanged one is loaded.
 """
@@ -50,7 +50,7 @@ from numba.core import cgutils
 from numba.core.errors import NumbaExperimentalFeatureWarning
 from numba.extending import intrinsic
 
-from advice import step_cache
+from advice import fingerprints, step_cache, step_source
 from advice.protocol import AdvisorView, Context, LearnerView, Transition
 
 __all__ = [
@@ -255,8 +255,8 @@ def kernel_address(kernel: Any, role: str) -> int:
         return known[1]
     sig = _COMPILED[role]
     digest = hashlib.sha256(f"{FORMAT}\n{role}\n{sig}\n".encode())
-    digest.update(step_cache.library_fingerprint().encode())
-    digest.update(step_cache.kernel_fingerprint(kernel).encode())
+    digest.update(fingerprints.library_fingerprint().encode())
+    digest.update(fingerprints.kernel_fingerprint(kernel).encode())
     key = digest.hexdigest()
     name = FN_PREFIX + key[:32]
     params = [f"a{k}" for k in range(len(sig.args))]
@@ -307,7 +307,7 @@ DIAGNOSTICS = "_diagnostics"
 def _loop_source(key: str, cache: bool) -> list[str]:
     row = {role: k for k, role in enumerate(ADVISOR_ROLES)}
     lines = [
-        *step_cache.header_source(f"the generic learning step ({FORMAT})", key, [],
+        *step_source.header_source(f"the generic learning step ({FORMAT})", key, [],
                                   "from advice import kernels"),
         "from advice import step",
         "",
@@ -402,8 +402,8 @@ def _loop_source(key: str, cache: bool) -> list[str]:
     # The loop counts no references (compiled with _nrt=False: numba's reference counts are
     # most of a large step's compilation); its scratch is allocated and released by hand
     # (advice.scratch).
-    lines += step_cache.entry_points_source(cache, nrt=False, apart=APART, api_apart=API_APART)
-    lines += step_cache.entry_points_source(
+    lines += step_source.entry_points_source(cache, nrt=False, apart=APART, api_apart=API_APART)
+    lines += step_source.entry_points_source(
         cache, DIAGNOSTICS, f'dict(globals(), follow_of=follow_of{DIAGNOSTICS})', nrt=False,
         apart=APART, api_apart=API_APART)
     return "\n".join(lines)
@@ -411,7 +411,7 @@ def _loop_source(key: str, cache: bool) -> list[str]:
 
 def generic_module():
     """The generated module of the generic step's entry points (loaded once per process)."""
-    key = hashlib.sha256(f"{FORMAT}\n{step_cache.library_fingerprint()}".encode()).hexdigest()
+    key = hashlib.sha256(f"{FORMAT}\n{fingerprints.library_fingerprint()}".encode()).hexdigest()
     from advice.combinations import SUM
     from advice.learners import SARSA
     from advice.step import own_greedy

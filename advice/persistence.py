@@ -4,7 +4,7 @@
 ``allow_pickle=False``). Its entry ``agent.json`` holds the agent's class and constructor
 arguments, its advisors by their method, signal and potential ids and parameters, the features
 and rules by id or by the import path of their kernels, the episode counter and a fingerprint
-of every plugin kernel (:func:`advice.step_cache.kernel_fingerprint`). The other entries are
+of every plugin kernel (:func:`advice.fingerprints.kernel_fingerprint`). The other entries are
 the arrays that change as the agent learns: Q, every Φ and Φ_0, the step sizes and their
 counters, every run's random stream and every field of the traces (eligibility traces, the
 methods' memory, the episode counts, the weights of the episode). A loaded agent continues as
@@ -27,8 +27,8 @@ from advice.advisor import Advisor
 from advice.combinations import combinations
 from advice.ensemble_rules import ensemble_rules
 from advice.features import FeatureKernel
+from advice.fingerprints import kernel_fingerprint
 from advice.schedules import StepSize
-from advice.step_cache import kernel_fingerprint
 
 __all__ = ["FORMAT", "KernelChangedWarning", "save_agent", "load_agent"]
 

@@ -156,17 +156,17 @@ def _check_method(agent, k: int, state: np.ndarray) -> None:
 # -- the probe's results, kept like the step (warm processes skip a probe that passed) --------
 def _probe_key(agent, k: int, state: np.ndarray) -> str:
     """A sha256 of everything the probe of advisor ``k``'s method reads: its kernels' and its
-    plugins' fingerprints (:func:`advice.step_cache.kernel_fingerprint`), its declarations,
+    plugins' fingerprints (:func:`advice.fingerprints.kernel_fingerprint`), its declarations,
     the library and every value of the probe's inputs."""
-    from advice import step_cache
+    from advice import fingerprints
 
     adv = agent._active_advisors[k]
     m = adv.method
     feats, table, t = agent.features, agent._adv, agent._traces
-    digest = hashlib.sha256(f"probe-v1\n{step_cache.library_fingerprint()}\n".encode())
+    digest = hashlib.sha256(f"probe-v1\n{fingerprints.library_fingerprint()}\n".encode())
     for kernel in (m.bias, m.learn, m.shaping, adv.signal.kernel, adv.potential.kernel,
                    feats.index):
-        digest.update(step_cache.kernel_fingerprint(kernel).encode())
+        digest.update(fingerprints.kernel_fingerprint(kernel).encode())
     digest.update(repr((m.needs_signal, m.needs_potential, m.learns_phi, agent.gamma,
                         agent.divide, agent.traces, agent.trace_threshold,
                         float(agent.epsilon), agent.n_actions, feats.n_active)).encode())

@@ -2,7 +2,7 @@
 
 numba counts references to every array it holds (atomic increments and decrements, and the
 code for them); a large inlined loop spends most of its compilation on that code. The loop
-compiled with ``_nrt=False`` (:func:`advice.step_cache.entry_point`) has none, but then numba
+compiled with ``_nrt=False`` (:func:`advice.step_source.entry_point`) has none, but then numba
 cannot allocate in it either. Its scratch comes from :func:`zeros_floats` and
 :func:`zeros_ints`, which allocate a counted vector (one reference, the loop's), and goes back
 through :func:`release` when the loop is done with it. Where references are counted, the

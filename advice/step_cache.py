@@ -32,11 +32,8 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import importlib.util
-import inspect
 import linecache
-import marshal
 import os
-import platform
 import shutil
 import sys
 import tempfile
@@ -48,9 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import llvmlite
 import numba
-import numpy as np
 from numba.core.dispatcher import Dispatcher
 
 try:
@@ -60,13 +55,20 @@ except ImportError:  # pragma: no cover - Windows: no machine-wide lock
 
 from advice import kernels as step_kernels
 from advice import step
+from advice.fingerprints import kernel_fingerprint, library_fingerprint
+from advice.step_source import (
+    combine_source,
+    dispatch_source,
+    entry_points_source,
+    given_source,
+    header_source,
+    learner_dispatch_source,
+)
 
 __all__ = [
-    "CacheWarning", "Slot", "cache_dir", "specialised_step", "kernel_fingerprint", "info",
-    "clear", "combine_source", "entry_points_source", "library_fingerprint", "inlined",
-    "write_module", "in_memory_module", "dispatch_source", "header_source", "load_step",
-    "load_module", "check_trusted", "guard_cache", "UntrustedCacheError", "LearnerSlot",
-    "learner_dispatch_source", "check_entry", "entry_point", "own_kernel", "compiling",
+    "CacheWarning", "Slot", "cache_dir", "specialised_step", "info", "clear", "inlined",
+    "write_module", "in_memory_module", "load_step", "load_module", "check_trusted",
+    "guard_cache", "UntrustedCacheError", "LearnerSlot", "own_kernel", "compiling",
 ]
 
 FORMAT = "advice-step-v6"  # bump when the generated source's shape changes
@@ -112,223 +114,7 @@ def cache_dir() -> Path:
     return Path(base) / "potential-advice"
 
 
-# -- fingerprints ----------------------------------------------------------------------------
-_FINGERPRINTS: dict[int, tuple[Any, str]] = {}
-_LIBRARY: list[str] = []
-_SIMPLE = (int, float, complex, bool, str, bytes, type(None))
-
-
-def _constant(value: Any) -> str | None:
-    """A stable text of a global the compiler freezes into the code, or None if not one."""
-    if isinstance(value, _SIMPLE):
-        return repr(value)
-    if isinstance(value, np.ndarray):
-        return f"ndarray{value.dtype}{value.shape}:{hashlib.sha256(value.tobytes()).hexdigest()}"
-    if isinstance(value, np.generic):
-        return repr(value)
-    if isinstance(value, tuple) and all(isinstance(v, _SIMPLE) for v in value):
-        return repr(value)
-    return None
-
-
-def _names(code: types.CodeType) -> set[str]:
-    """The global and attribute names a code object (and the code nested in it) refers to."""
-    names = set(code.co_names)
-    for const in code.co_consts:
-        if isinstance(const, types.CodeType):
-            names |= _names(const)
-    return names
-
-
-def _source(func: types.FunctionType) -> str:
-    try:
-        return inspect.getsource(func)
-    except (OSError, TypeError):  # no source (e.g. exec'd): the bytecode stands for it
-        return marshal.dumps(func.__code__).hex()
-
-
-def kernel_fingerprint(kernel: Any) -> str:
-    """A sha256 of a compiled kernel's source and of everything it reaches.
-
-    Followed from the kernel: the compiled functions among its globals, its closure cells and
-    the attributes of modules it uses; the constants it freezes (numbers, strings, arrays),
-    its own globals' and those it reads as a module's attributes (``params.SCALE``); its
-    compile options. Memoised per kernel object.
-    """
-    known = _FINGERPRINTS.get(id(kernel))
-    if known is not None and known[0] is kernel:
-        return known[1]
-    digest = hashlib.sha256()
-    seen: set[int] = set()
-
-    def walk(obj: Any) -> None:
-        if id(obj) in seen:
-            return
-        seen.add(id(obj))
-        func = obj.py_func if isinstance(obj, Dispatcher) else obj
-        digest.update(f"{func.__module__}.{func.__qualname__}\n".encode())
-        digest.update(_source(func).encode())
-        if isinstance(obj, Dispatcher):
-            digest.update(repr(sorted(obj.targetoptions.items())).encode())
-        scope = dict(func.__globals__)
-        if func.__closure__:
-            for name, cell in zip(func.__code__.co_freevars, func.__closure__, strict=True):
-                try:
-                    scope[name] = cell.cell_contents
-                except ValueError:  # an empty cell
-                    continue
-        # the closure's variables too (a kernel made by a factory, like the sum signal's
-        # pairs: the same source, other kernels and constants inside)
-        names = _names(func.__code__) | set(func.__code__.co_freevars)
-        for name in sorted(names):
-            if name not in scope:
-                continue
-            value = scope[name]
-            if isinstance(value, Dispatcher):
-                walk(value)
-            elif isinstance(value, types.ModuleType):
-                digest.update(f"module {name}={value.__name__}\n".encode())
-                for attr in sorted(names):
-                    member = getattr(value, attr, None)
-                    if isinstance(member, Dispatcher):
-                        walk(member)
-                    else:  # a module's constant the compiler freezes (``params.SCALE``)
-                        text = _constant(member)
-                        if text is not None and hasattr(value, attr):
-                            digest.update(f"{name}.{attr}={text}\n".encode())
-            else:
-                text = _constant(value)
-                if text is not None:
-                    digest.update(f"{name}={text}\n".encode())
-
-    walk(kernel)
-    result = digest.hexdigest()
-    _FINGERPRINTS[id(kernel)] = (kernel, result)
-    return result
-
-
-def library_fingerprint() -> str:
-    """sha256 of the library's own source and of the compiler's and Python's versions."""
-    if not _LIBRARY:
-        digest = hashlib.sha256(FORMAT.encode())
-        for part in (platform.python_version(), np.__version__, numba.__version__,
-                     llvmlite.__version__, platform.machine()):
-            digest.update(f"{part}\n".encode())
-        package = Path(__file__).resolve().parent
-        for path in sorted(package.rglob("*.py")):
-            digest.update(str(path.relative_to(package)).encode())
-            digest.update(path.read_bytes())
-        _LIBRARY.append(digest.hexdigest())
-    return _LIBRARY[0]
-
-
-# -- the generated module ----------------------------------------------------------------------
-def combine_source(unit_weights: bool) -> list[str]:
-    """Source lines of ``weigh``, ``combine_bias`` and ``combine_shaping``: an advisor's
-    weight w_i(e) (:mod:`advice.weights`) applied, and the rule's kernels on every advisor.
-
-    ``weigh(w, x)`` is w x (f_i = w_i(e) F_i); ``combine_bias(table, w, k, state)`` writes the
-    factors k_i of the advisors' biases from their weights ``w``, and
-    ``combine_shaping(table, f, state)`` is the rule's F from every f_i. With ``unit_weights``
-    (every advisor's weight the constant 1, the default) ``weigh`` leaves w out: w × x = x
-    exactly, so the results are the same.
-    """
-    w = "" if unit_weights else "w * "
-    why = "every weight is the constant 1: left out" if unit_weights else "w = w_i(e)"
-    return [
-        "",
-        "",
-        '@njit(inline="always")',
-        "def weigh(w, x):",
-        f"    return {w}x  # w_i(e) x ({why})",
-        "",
-        "",
-        '@njit(inline="always")',
-        "def combine_bias(table, w, k, state):",
-        "    rule_bias(w, table.rule_params, state, k)  # k_i = w_i(e) θ_i",
-        "",
-        "",
-        '@njit(inline="always")',
-        "def combine_shaping(table, f, state):",
-        "    return rule_shaping(f, table.rule_params, state)",
-    ]
-
-
-def dispatch_source(n: int) -> list[str]:
-    """Source lines of ``bias_of``, ``learn_of`` and ``shaping_of``: the dispatch by advisor
-    index ``i`` to advisor i's method kernels (``bias_<i>``, ``learn_<i>``, ``shaping_<i>``),
-    each given its signal and potential (``signal_<i>``, ``potential_<i>``), for ``n``
-    advisors. Each takes the advisors' table first (``bias_of(table, i, ...)``, as
-    :mod:`advice.step` calls it; the generic step finds its kernels there), unused here."""
-    first = "table, "
-    lines = ['@njit(inline="always")', f"def bias_of({first}i, state, idx, ctx, adv, qs):"]
-    for i in range(n):
-        lines += [f"    {'if' if i == 0 else 'elif'} i == {i}:",
-                  f"        bias_{i}(state, idx, ctx, adv, signal_{i}, potential_{i}, qs)"]
-    lines += ["", "", '@njit(inline="always")', f"def learn_of({first}i, tr, ctx, adv):"]
-    for i in range(n):
-        lines += [f"    if i == {i}:",
-                  f"        return learn_{i}(tr, ctx, adv, signal_{i}, potential_{i})"]
-    lines += ["    return 0.0", "", "", '@njit(inline="always")',
-              f"def shaping_of({first}i, tr, phi_before, ctx, adv):"]
-    for i in range(n):
-        lines += [f"    if i == {i}:",
-                  f"        return shaping_{i}(tr, phi_before, ctx, adv, signal_{i}, "
-                  f"potential_{i})"]
-    lines.append("    return 0.0")
-    return lines
-
-
-def header_source(title: str, key: str, labels: list[str], kernels_import: str) -> list[str]:
-    """Source lines that open a generated step: its docstring (``title``, the ``key`` its file
-    is named after, the advisors' ``labels``) and its imports (``kernels_import``, the generic
-    step's module as ``kernels``)."""
-    return [
-        f'"""Generated by potential-advice: {title}.',
-        "",
-        "Do not edit. The file is named after a hash of the source of every kernel it calls,",
-        "so a change to any of them makes a new file. `advice cache info` lists these files,",
-        "`advice cache clear` removes them.",
-        "",
-        f"key: {key}",
-        *labels,
-        '"""',
-        "",
-        "from numba import njit",
-        "",
-        kernels_import,
-        "from advice.step_cache import entry_point",
-        "",
-    ]
-
-
-def learner_dispatch_source(learners: list[LearnerSlot]) -> list[str]:
-    """Source lines of ``target_of`` and ``update_of``: the dispatch by member index ``m`` to
-    member m's learner's kernels (``target_<m>``, ``update_<m>``; when every member has the
-    same learner, one call of ``target_0`` / ``update_0`` without a branch); and
-    ``select_of``, the ensemble rule's ``select`` with the members' ``select_params``."""
-    shared = all(s == learners[0] for s in learners)
-    n = 1 if shared else len(learners)
-    lines = ['@njit(inline="always")',
-             "def target_of(members, m, row, a2, terminal, ctx, view):"]
-    for k in range(n - 1):
-        lines += [f"    if m == {k}:", f"        return target_{k}(row, a2, terminal, ctx, view)"]
-    lines += [f"    return target_{n - 1}(row, a2, terminal, ctx, view)", "", "",
-              '@njit(inline="always")',
-              "def update_of(members, m, step, reward, f, a2, alpha, ctx, view):"]
-    for k in range(n - 1):
-        lines += [f"    if m == {k}:",
-                  f"        return update_{k}(step, reward, f, a2, alpha, ctx, view)"]
-    lines.append(f"    return update_{n - 1}(step, reward, f, a2, alpha, ctx, view)")
-    lines += ["", "", '@njit(inline="always")',
-              "def follow_of(adv, run, state, idx, ctx, action):",
-              "    follow(bias_of, adv, run, state, idx, ctx, action)  # or nothing",
-              "", "", '@njit(inline="always")',
-              "def select_of(members, qs, q, idx, rng, scratch, share):",
-              "    return select(qs, q, idx, members.select_params, rng, scratch, share)"]
-    return lines
-
-
+# -- the specialised step ----------------------------------------------------------------------
 def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], cache: bool,
                  unit_weights: bool = False, nrt: bool = True):
     lines = [
@@ -357,83 +143,6 @@ def _source_text(key: str, n_advisors: int, learners: list, labels: list[str], c
     return "\n".join(lines)
 
 
-def given_source() -> list[str]:
-    """Source lines of ``env_step_of``, ``env_reset_of``, ``feat_index_of`` and
-    ``feat_covers_of`` (:data:`advice.kernels.PLUGINS`): the environment's and the features'
-    kernels (globals ``env_step``, ``env_reset``, ``feat_index``, ``feat_covers``)."""
-    return [
-        '@njit(inline="always")',
-        "def env_step_of(adv, state, action, params, rng):",
-        "    return env_step(state, action, params, rng)",
-        "",
-        "",
-        '@njit(inline="always")',
-        "def env_reset_of(adv, state, params, rng):",
-        "    env_reset(state, params, rng)",
-        "",
-        "",
-        '@njit(inline="always")',
-        "def feat_index_of(adv, state, params, idx):",
-        "    feat_index(state, params, idx)",
-        "",
-        "",
-        '@njit(inline="always")',
-        "def feat_covers_of(adv, idx, n_features):",
-        "    return feat_covers(idx, n_features)",
-    ]
-
-
-def entry_points_source(cache: bool, suffix: str = "", scope: str = "globals()",
-                        nrt: bool = True, apart: tuple[str, ...] = (),
-                        api_apart: tuple[str, ...] | None = None) -> list[str]:
-    """Source lines of a generated step's entry points: the loop's copies bound to the
-    module's plugins (:func:`advice.kernels.instantiate`), and for each entry of
-    :data:`advice.kernels.ENTRIES` the compiled function ``<entry><suffix>``, the entry's copy
-    itself (:func:`entry_point`). ``scope`` is the expression of the plugins' names; ``nrt``
-    and ``apart`` as :func:`entry_point` and :func:`advice.kernels.instantiate` take them;
-    ``api_apart`` (default ``apart``) the functions the Python API's entries (``act_batch``,
-    ``learn_batch``) call rather than inline.
-
-    Raises:
-        RuntimeError: an entry's parameters in :mod:`advice.kernels` are not those
-            :data:`advice.kernels.ENTRIES` lists, in that order.
-    """
-    api_apart = apart if api_apart is None else api_apart
-    lines = ["", f"loop{suffix} = kernels.instantiate({scope}, {apart!r})  # bound to the above"]
-    if api_apart != apart:
-        lines.append(f"api{suffix} = kernels.instantiate({scope}, {api_apart!r})")
-    for entry, (_, nogil) in step_kernels.ENTRIES.items():
-        check_entry(entry)
-        copies = "loop" if entry == "run_episodes" or api_apart == apart else "api"
-        lines.append(f"{entry}{suffix} = entry_point({copies}{suffix}, {entry!r}, __file__, "
-                     f"{suffix!r}, cache={cache}, nogil={nogil}, nrt={nrt})")
-    return lines
-
-
-def entry_point(loop: dict, entry: str, filename: str, suffix: str, cache: bool,
-                nogil: bool, nrt: bool = True) -> Dispatcher:
-    """The compiled entry point ``<entry><suffix>`` of a generated module: the loop's copy of
-    ``entry`` (``loop``, :func:`advice.kernels.instantiate`) compiled as a function of the
-    module's file ``filename``.
-
-    The copy itself is compiled, not a function calling it inline: inlining makes numba copy
-    the loop's whole intermediate code once more, about a third of the step's compilation.
-    Named after the module's file (and ``entry + suffix``), it has its own numba cache entry
-    beside the module's other functions. ``nrt=False`` compiles it without numba's reference
-    counting: for a loop none of whose kernels allocates (its own scratch comes from
-    :mod:`advice.scratch`), the generic one, and a specialised one made only of
-    :func:`own_kernel` kernels.
-    """
-    fn = loop[entry].py_func
-    name = entry + suffix
-    code = fn.__code__.replace(co_filename=filename, co_name=name, co_qualname=name)
-    copy = types.FunctionType(code, fn.__globals__, name, fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = name
-    if not nrt:
-        return numba.njit(cache=cache, nogil=nogil, _nrt=False)(copy)
-    return numba.njit(cache=cache, nogil=nogil)(copy)
-
-
 @contextlib.contextmanager
 def compiling(dispatcher: Any):
     """Hold the machine-wide lock of compiling ``dispatcher`` (an entry point of a generated
@@ -456,18 +165,6 @@ def compiling(dispatcher: Any):
         yield
     finally:
         os.close(fd)  # and with it the lock
-
-
-def check_entry(entry: str) -> None:
-    """Raise RuntimeError if ``advice.kernels.<entry>`` does not take the parameters
-    :data:`advice.kernels.ENTRIES` gives it (what the generators write)."""
-    params = list(inspect.signature(getattr(step_kernels, entry).py_func).parameters)
-    expected = list(step_kernels.ENTRIES[entry][0])
-    if params != expected:
-        raise RuntimeError(
-            f"advice.kernels.{entry} takes {params}; the generated entry points pass {expected}"
-            " (advice.kernels.ENTRIES)"
-        )
 
 
 def inlined(kernel: Dispatcher) -> Dispatcher:
@@ -846,7 +543,8 @@ def clear() -> int:
         return 0
     removed = 0
     prefixes = tuple(TIERS)
-    for path in list(folder.glob("advice_*.py")) + list(folder.glob(".advice_*.tmp")):
+    leftovers = list(folder.glob(".advice_*.tmp")) + list(folder.glob(".advice_*.lock"))
+    for path in list(folder.glob("advice_*.py")) + leftovers:
         if path.name.lstrip(".").startswith(prefixes):
             path.unlink(missing_ok=True)
             removed += 1

@@ -6,7 +6,7 @@ episode), set at construction (``Advisor(weight=...)``) and changeable between e
 w_i(e) bias_i(s, ·) to the action values it selects on; Φ_i keeps learning whatever the weight
 (so an advisor switched off and on again resumes with what it has learned). A weight of 1 is
 the plain sum: while every advisor's weight is the constant 1 the agent runs a step generated
-without weights (``advice.step_cache.combine_source``), as fast as before weights existed.
+without weights (``advice.step_source.combine_source``), as fast as before weights existed.
 
 Schedules (``Weight``), with e the episode:
 

@@ -16,7 +16,8 @@ import pytest
 from numba import njit
 
 from advice import Advisor, SarsaAgent, one_hot, step_cache
-from advice.step_cache import CacheWarning, kernel_fingerprint
+from advice.fingerprints import kernel_fingerprint
+from advice.step_cache import CacheWarning
 from envs import GridWorldEnv
 
 PLUGIN = '''
