@@ -371,8 +371,11 @@ def test_no_study_is_named_outside_the_studies():
     assert _branch_keys("m", '_EXPORTS = {"tune": "experiments.tune"}\n', names)
 
 
-#: Modules of ``experiments`` over :data:`MAX_LINES` lines, not yet split (each one to go).
+#: Modules over :data:`MAX_LINES` lines, not yet split (each one to go).
 LONG_MODULES_TO_SPLIT = {
+    "advice.agent",
+    "advice.generic_step",
+    "advice.step_cache",
     "experiments.benchmarks.reference",
     "experiments.benchmarks.timing",
     "experiments.cli",
@@ -384,12 +387,11 @@ LONG_MODULES_TO_SPLIT = {
 MAX_LINES = 500
 
 
-def test_no_module_of_experiments_is_over_500_lines():
-    """Every module of ``experiments`` has at most :data:`MAX_LINES` lines, but those of
-    :data:`LONG_MODULES_TO_SPLIT` (which must hold only modules still over it). The core
-    (``advice``) is not checked yet: it is being restructured."""
+def test_no_module_is_over_500_lines():
+    """Every module of ``advice`` and ``experiments`` has at most :data:`MAX_LINES` lines, but
+    those of :data:`LONG_MODULES_TO_SPLIT` (which must hold only modules still over it)."""
     lines = {m: len(p.read_text(encoding="utf-8").splitlines()) for m, p in MODULES.items()
-             if m.startswith("experiments")}
+             if m.startswith(("advice", "experiments"))}
     long = {m for m, n in lines.items() if n > MAX_LINES}
     assert not long - LONG_MODULES_TO_SPLIT, {m: lines[m] for m in long - LONG_MODULES_TO_SPLIT}
     assert not LONG_MODULES_TO_SPLIT - long, (
