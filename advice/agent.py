@@ -751,11 +751,10 @@ class SarsaAgent:
             return
         entry = self._entries.get(dispatcher)
         if entry is None:
-            with step_cache.compiling(dispatcher):
-                dispatcher(*args)
             signature = tuple(numba.typeof(a) for a in args)
-            self._entries[dispatcher] = dispatcher.overloads[signature].entry_point
-            return
+            with step_cache.compiling(dispatcher):  # compiled (or loaded), not yet run
+                dispatcher.compile(signature)
+            entry = self._entries[dispatcher] = dispatcher.overloads[signature].entry_point
         entry(*args)
 
     @property
