@@ -36,12 +36,13 @@ __all__ = ["JIT_CHOICES", "PROMOTE_AFTER", "jit_choice", "compiled", "Promotion"
 
 JIT_CHOICES = ("auto", "generic", "specialised")
 #: Seconds of generic work still ahead of a run above which ``auto`` compiles the specialised
-#: step in the background. Below what that compilation costs (5-20 s of one core, while the
-#: generic step keeps running): a run that ends before the specialised step is ready waits
-#: for it at the process's end, and the next process with these plugins (a repeated command,
-#: the next cell's run) starts on it from numba's cache. A run shorter than this is not worth
-#: a core taken from it.
-PROMOTE_AFTER = 5.0
+#: step in the background. About what that compilation costs (10-20 s of one core, while the
+#: generic step keeps running), so that it pays in the run itself. At 5 s, a combining study
+#: compiled all its 28 steps: `advice reproduce combining --tasks grid` took 981 s cold against
+#: 79 s warm, where its runs alone would not have been worth them. A run that ends before the
+#: specialised step is ready waits for it at the process's end, and the next process with these
+#: plugins starts on it from numba's cache.
+PROMOTE_AFTER = 15.0
 
 
 def jit_choice(value: str | None) -> str:
