@@ -21,6 +21,7 @@ import pytest
 import envs  # noqa: F401 - registers the environments
 from advice import learners, methods, potentials, signals
 from advice.registry import PluginWarning
+from envs import GridWorldEnv
 
 os.environ.setdefault("ADVICE_JIT", "generic")
 
@@ -69,6 +70,21 @@ def plugin_site(tmp_path_factory):
     sys.path.remove(str(site))
     importlib.invalidate_caches()
     forget_plugin()
+
+
+def assert_python_api_is_the_loop(make, runs, episodes, size, max_steps,
+                                  arrays=("q", "phi")):
+    """Run one agent of ``make()`` in the compiled loop and another through act/learn on the
+    Gymnasium grid vector env; assert the same episode lengths and the same ``arrays``
+    (attribute names). Returns ``(fast, slow)``, the loop's agent and the Python API's."""
+    fast = make()
+    log = fast.run(GridWorldEnv(size=size, max_steps=max_steps), episodes, progress=False)
+    slow = make()
+    steps = drive_gymnasium_grid(slow, runs, episodes, size, max_steps)
+    np.testing.assert_array_equal(steps, log.steps)
+    for name in arrays:
+        np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)
+    return fast, slow
 
 
 def drive_gymnasium_grid(slow, runs, episodes, size, max_steps):

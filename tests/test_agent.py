@@ -3,7 +3,7 @@
 import gymnasium
 import numpy as np
 import pytest
-from conftest import drive_gymnasium_grid
+from conftest import assert_python_api_is_the_loop
 from numba import njit
 
 import envs  # noqa: F401 - registers the environments
@@ -25,15 +25,8 @@ def grid_agent(runs=4, seed=11, method="dynamic-pb-vf", **kw):
 def test_compiled_loop_equals_python_api_on_the_gymnasium_vector_env():
     """One implementation: driving the vector env through act/learn gives the same runs."""
     runs, episodes, max_steps = 4, 6, 200
-    fast = grid_agent(runs=runs)
-    log = fast.run(GridWorldEnv(size=SIZE, max_steps=max_steps), episodes)
-
-    slow = grid_agent(runs=runs)
-    steps = drive_gymnasium_grid(slow, runs, episodes, SIZE, max_steps)
-    np.testing.assert_array_equal(steps, log.steps)
-    np.testing.assert_array_equal(slow.q, fast.q)
-    np.testing.assert_array_equal(slow.phi, fast.phi)
-    np.testing.assert_array_equal(slow.alpha, fast.alpha)
+    assert_python_api_is_the_loop(lambda: grid_agent(runs=runs), runs, episodes, SIZE,
+                                  max_steps, arrays=("q", "phi", "alpha"))
 
 
 def test_single_gymnasium_env_is_a_batch_of_one():

@@ -3,7 +3,7 @@ cut by hand, off- and on-policy learning, diagnostics, errors."""
 
 import numpy as np
 import pytest
-from conftest import drive_gymnasium_grid
+from conftest import assert_python_api_is_the_loop
 
 from advice import Advisor, EnsembleAgent, EnsembleLog, SarsaAgent, StepSize, Weight, one_hot
 from envs import CartPoleEnv, GridWorldEnv
@@ -66,13 +66,7 @@ def test_the_python_api_is_the_compiled_loop():
                              runs=3, gamma=0.95, epsilon=0.1, alpha=StepSize(0.2, 0.99),
                              seed=2, threads=1, lam=0.3)
 
-    fast = make()
-    log = fast.run(GridWorldEnv(size=6, max_steps=200), 5)
-    slow = make()
-    steps = drive_gymnasium_grid(slow, 3, 5, 6, 200)
-    np.testing.assert_array_equal(steps, log.steps)
-    np.testing.assert_array_equal(slow.q, fast.q)
-    np.testing.assert_array_equal(slow.phi, fast.phi)
+    assert_python_api_is_the_loop(make, 3, 5, 6, 200)
 
 
 def test_threads_do_not_change_the_results():

@@ -126,9 +126,7 @@ def test_double_q_learning_from_the_example_package_by_hand(plugin_site):
 
 
 def test_double_q_learning_runs_alike_in_the_compiled_loop_and_through_act_learn(plugin_site):
-    from conftest import drive_gymnasium_grid
-
-    from envs import GridWorldEnv
+    from conftest import assert_python_api_is_the_loop
 
     runs, episodes, size, max_steps = 3, 4, 5, 150
 
@@ -137,11 +135,6 @@ def test_double_q_learning_runs_alike_in_the_compiled_loop_and_through_act_learn
                           [Advisor("dynamic-pb-vf", signal="grid/right-down-v0")], runs=runs,
                           gamma=0.9, epsilon=0.2, alpha=0.3, seed=4, learner=DOUBLE_Q)
 
-    fast = make()
-    log = fast.run(GridWorldEnv(size=size, max_steps=max_steps), episodes, progress=False)
-    slow = make()
-    steps = drive_gymnasium_grid(slow, runs, episodes, size, max_steps)
-    np.testing.assert_array_equal(steps, log.steps)
-    np.testing.assert_array_equal(slow.q, fast.q)
-    np.testing.assert_array_equal(slow._aux, fast._aux)
+    fast, _ = assert_python_api_is_the_loop(make, runs, episodes, size, max_steps,
+                                            arrays=("q", "_aux"))
     assert np.any(fast._aux != 0.0)  # the second table learnt

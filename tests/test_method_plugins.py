@@ -3,7 +3,7 @@ through act/learn, on transitions computed by hand; and the errors for broken me
 
 import numpy as np
 import pytest
-from conftest import DIST, drive_gymnasium_grid
+from conftest import DIST, assert_python_api_is_the_loop
 from numba import njit
 
 from advice import AdviceSignal, Advisor, PluginError, SarsaAgent, ShapingMethod, methods, one_hot
@@ -106,13 +106,7 @@ def test_plugin_methods_run_alike_in_the_compiled_loop_and_through_act_learn(
         return _agent(method, runs=runs, size=size, method_params=params, epsilon=0.2,
                       alpha=0.3, seed=4)
 
-    fast = make()
-    log = fast.run(GridWorldEnv(size=size, max_steps=max_steps), episodes, progress=False)
-    slow = make()
-    steps = drive_gymnasium_grid(slow, runs, episodes, size, max_steps)
-    np.testing.assert_array_equal(steps, log.steps)
-    np.testing.assert_array_equal(slow.q, fast.q)
-    np.testing.assert_array_equal(slow.phi, fast.phi)
+    assert_python_api_is_the_loop(make, runs, episodes, size, max_steps)
 
 
 # -- broken methods ---------------------------------------------------------------------------
