@@ -343,7 +343,7 @@ class SarsaAgent(AdvisorWeights, PluginProbe, StepChoice, PythonApi):
         status = np.zeros(self.runs, dtype=np.int64)
         every, form = self.step_size.codes
         bar = progress_bar(n_episodes, progress, f"{ek.name} x{self.runs} runs", "episode")
-        ep, chunk, promotion = 0, 1, None
+        ep, chunk, promotion, on_generic = 0, 1, None, 0.0
         try:
             # Episodes go to the compiled loop in chunks that grow while a call takes under
             # 0.1 s: the progress bar moves and Ctrl-C is heard, at little call overhead.
@@ -365,17 +365,15 @@ class SarsaAgent(AdvisorWeights, PluginProbe, StepChoice, PythonApi):
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(steps=f"{steps[:, ep - 1].mean():.0f}")
-                if tier == "generic" and promotion is None and ep > n and self._promote(ek):
-                    # the work ahead at this chunk's speed (not the first chunk's: it may
-                    # have waited for the generic step's own compilation)
-                    ahead = (time.perf_counter() - began) / n * (n_episodes - ep)
-                    if ahead > self.promote_after:
-                        promotion = tiers.Promotion(
-                            self._specialised(ek), "run_episodes",
-                            self._block_args(ek, every, form, ep, 1, outputs, status, 0, 1),
-                            self._entries,
-                        )
-                        self._promoted.add((ek.step, ek.reset))
+                if tier == "generic" and ep > n:  # not the first chunk: it may have compiled
+                    seconds = time.perf_counter() - began
+                    on_generic += seconds
+                    promotion = promotion or self._promotion(
+                        ek, seconds / n * (n_episodes - ep),
+                        lambda e=ep: self._block_args(ek, every, form, e, 1, outputs, status, 0, 1))
+            if tier == "generic" and promotion is None:
+                self._compile_later(ek, on_generic, self._block_args(
+                    ek, every, form, 0, 1, outputs, status, 0, 1))
         finally:
             if bar is not None:
                 bar.close()

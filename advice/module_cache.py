@@ -280,13 +280,15 @@ def info() -> dict[str, Any]:
     """What the cache holds: its folder, the generated steps and kernels and the bytes on disk.
 
     Returns:
-        ``{"folder", "steps", "files", "bytes", "numba_cache_dir", "tiers", "checks"}``;
+        ``{"folder", "steps", "files", "bytes", "numba_cache_dir", "tiers", "checks",
+        "later"}``;
         ``steps`` is a list of ``{"name", "tier", "advisors", "compiled", "bytes"}``, one per
         generated module: ``tier`` is ``specialised`` (a step for one set of plugins),
         ``generic`` (the step compiled once for every set) or ``kernel`` (one kernel compiled
         for the generic step; ``advisors`` then says which kernel, in which role);
         ``compiled``: numba cache files found beside it; ``tiers`` counts the modules per
-        tier, ``checks`` the plugin probes remembered as passed.
+        tier, ``checks`` the plugin probes remembered as passed, ``later`` the job files of
+        steps still compiling for next time (:mod:`advice.compile_later`).
     """
     folder = cache_dir()
     steps = []
@@ -317,7 +319,7 @@ def info() -> dict[str, Any]:
     n_checks = len(list(checks.glob("probe-*"))) if checks.is_dir() else 0
     return {"folder": str(folder), "steps": steps, "files": total_files, "bytes": total_bytes,
             "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR"), "tiers": tiers,
-            "checks": n_checks}
+            "checks": n_checks, "later": len(list((folder / "later").glob("*.jobs")))}
 
 
 def clear() -> int:

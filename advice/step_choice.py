@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 from numba.core.dispatcher import Dispatcher
 
-from advice import generic_step, module_cache, tiers
+from advice import compile_later, generic_step, module_cache, tiers
 from advice.step_cache import LearnerSlot, specialised_step
 
 __all__ = ["StepChoice"]
@@ -104,6 +104,27 @@ class StepChoice:
     def _promote(self, ek) -> bool:
         """Whether ``auto`` may still compile the specialised step for ``ek`` (once per env)."""
         return self.jit == "auto" and (ek.step, ek.reset) not in self._promoted
+
+    def _promotion(self, ek, ahead: float, args_of) -> tiers.Promotion | None:
+        """The specialised step for ``ek`` compiling in the background when the generic work
+        still ahead (``ahead`` seconds at the last chunk's speed) is more than
+        :attr:`promote_after` (``auto`` only, once per env); ``args_of()`` gives the entry
+        point's arguments."""
+        if not self._promote(ek) or ahead <= self.promote_after:
+            return None
+        self._promoted.add((ek.step, ek.reset))
+        return tiers.Promotion(self._specialised(ek), "run_episodes", args_of(), self._entries)
+
+    def _compile_later(self, ek, seconds: float, args: tuple) -> None:
+        """After a run that spent ``seconds`` on the generic step (first chunk aside): ask for
+        its specialised step to be compiled once this process ends (:mod:`advice.
+        compile_later`), if that is more than :data:`advice.compile_later.AFTER` and ``auto``
+        would not have it compiled already."""
+        if seconds < compile_later.AFTER or not self._promote(ek):
+            return
+        module = self._specialised(ek)
+        if not tiers.compiled(module, "run_episodes"):
+            compile_later.request(self, ek, module, tuple(numba.typeof(a) for a in args))
 
     def _compiled(self, dispatcher, *args):
         """Call a compiled kernel, after the first call without numba's type resolution.

@@ -240,6 +240,9 @@ def _cache(args) -> int:
           f"{tiers['specialised']} specialised step{'s' * (tiers['specialised'] != 1)}; "
           f"{info['checks']} plugin probes passed; {info['files']} files, "
           f"{info['bytes'] / 1e6:.1f} MB")
+    if info["later"]:
+        print(f"{info['later']} job file{'s' * (info['later'] != 1)} of specialised steps "
+              "compiling for next time, in the background (advice.compile_later)")
     if info["numba_cache_dir"]:
         print(f"(NUMBA_CACHE_DIR={info['numba_cache_dir']}: numba's files are kept there)")
     for step in info["steps"]:

@@ -24,6 +24,7 @@ from advice.registry import PluginWarning
 from envs import GridWorldEnv
 
 os.environ.setdefault("ADVICE_JIT", "generic")
+os.environ.setdefault("ADVICE_COMPILE_LATER", "0")  # none detached (advice.compile_later)
 
 PLUGIN_SRC = Path(__file__).parent / "example_plugin"
 DIST = "example-advice-plugin"

@@ -5,7 +5,8 @@ at new empty folders, for both programs): a fresh machine. *Warm* runs the same 
 with those folders as the cold run left them. Timed side by side in one run:
 
 * ``advice reproduce figure-1a`` (4 variants x 50 runs x 100 episodes, its records, tables,
-  tests and figure) on its default tier (``ADVICE_JIT=auto``), cold then warm, and warm with
+  tests and figure) on its default tier (``ADVICE_JIT=auto``), cold then warm (after waiting
+  for the specialised steps the cold run left compiling, detached, for next time), and warm with
   ``ADVICE_JIT=specialised`` (the specialised steps compiled once, then loaded);
 * the same learning as a plain one-file numba program with ``cache=True``
   (:mod:`experiments.benchmarks.startup_baseline`), cold then warm;
@@ -28,6 +29,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from advice import compile_later
 
 __all__ = ["time_command", "measure_startup", "report", "TARGET_RATIO", "COLD_RATIO",
            "NEW_SIGNAL_SECONDS", "EDITED_SIGNAL_SECONDS"]
@@ -68,7 +71,9 @@ def measure_startup(repeats: int = 3) -> dict:
             slows a run down).
 
     Returns:
-        Seconds: ``reproduce_cold``, ``reproduce_warm``, ``specialised_warm`` (the warm
+        Seconds: ``reproduce_cold``, ``compiled_later`` (the wait, after the cold run, for
+        the specialised steps it left compiling for next time: :mod:`advice.compile_later`),
+        ``reproduce_warm``, ``specialised_warm`` (the warm
         reproduction with ``ADVICE_JIT=specialised``, its steps compiled by a first run),
         ``baseline_cold``, ``baseline_warm``, ``tiny_warm``, ``new_signal``, ``edited_signal``;
         and ``ratio`` (reproduce_warm / baseline_warm), ``cold_ratio`` (reproduce_cold /
@@ -83,10 +88,11 @@ def measure_startup(repeats: int = 3) -> dict:
         tiny = reproduce + ["--runs", "1", "--episodes", "1"]
         lib, plain_env = _caches(root, "library"), _caches(root, "baseline")
         special = _caches(root, "library", ADVICE_JIT="specialised")
-        result = {
-            "reproduce_cold": time_command(reproduce + ["--out", str(out / "cold")], lib),
-            "baseline_cold": time_command(baseline, plain_env),
-        }
+        result = {"reproduce_cold": time_command(reproduce + ["--out", str(out / "cold")], lib)}
+        began = time.perf_counter()  # what the cold run left compiling for next time
+        compile_later.wait(Path(lib["ADVICE_CACHE_DIR"]))
+        result["compiled_later"] = time.perf_counter() - began
+        result["baseline_cold"] = time_command(baseline, plain_env)
         warm = [time_command(reproduce + ["--out", str(out / f"warm{k}")], lib)
                 for k in range(repeats)]
         plain = [time_command(baseline, plain_env) for _ in range(repeats)]
@@ -123,6 +129,8 @@ def report(result: dict) -> str:
         "the repeats):",
         f"  advice reproduce figure-1a          {result['reproduce_cold']:6.1f} s cold  "
         f"{result['reproduce_warm']:6.1f} s warm",
+        f"  then, detached, its specialised steps for next time: {result['compiled_later']:5.1f} s "
+        "(advice.compile_later)",
         f"  the same, ADVICE_JIT=specialised                  "
         f"{result['specialised_warm']:6.1f} s warm",
         f"  plain one-file numba, cache=True    {result['baseline_cold']:6.1f} s cold  "
