@@ -13,6 +13,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import difflib
+import functools
 import hashlib
 import inspect
 import json
@@ -203,9 +204,12 @@ def check_bounds(config) -> None:
 
 
 def field_docs(cls) -> dict[str, str]:
-    """The docstring under each field of dataclass ``cls``."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
+    """The docstring under each field of dataclass ``cls`` (its module's source parsed once
+    for all its classes: the command line asks this of every study's config)."""
+    classes = _class_bodies(inspect.getsourcefile(cls))
+    body = classes.get(cls.__qualname__)
+    if body is None:  # not a top-level class of its file: parse its own source
+        body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
     docs = {}
     for node, nxt in zip(body, body[1:], strict=False):
         if (
@@ -217,6 +221,13 @@ def field_docs(cls) -> dict[str, str]:
         ):
             docs[node.target.id] = nxt.value.value.strip()
     return docs
+
+
+@functools.lru_cache(maxsize=None)
+def _class_bodies(path: str) -> dict[str, list]:
+    """The bodies of the top-level classes of the Python file ``path``, by name."""
+    tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    return {node.name: node.body for node in tree.body if isinstance(node, ast.ClassDef)}
 
 
 def _show(value) -> str:
