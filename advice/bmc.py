@@ -238,9 +238,15 @@ def posterior_mean(state: np.ndarray, n_advisors: int) -> np.ndarray:
     return np.asarray(state)[..., POSTERIOR:POSTERIOR + n_advisors]
 
 
-def _check_count(name: str, value, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"bmc: {name} must be an integer ≥ {low}; got {value!r}")
+#: The largest ``horizon`` and ``max_advisors``: each run's state holds H (N + 1) floats, so a
+#: mistyped size (10**9) is refused before anything is allocated.
+MAX_HORIZON, MAX_ADVISORS = 100_000, 1024
+
+
+def _check_count(name: str, value, low: int, high: int) -> int:
+    if (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            or not low <= value <= high):
+        raise ValueError(f"bmc: {name} must be an integer in [{low}, {high}]; got {value!r}")
     return int(value)
 
 
@@ -273,8 +279,8 @@ def bmc(prior: float | Sequence[float] = 1.0, variance: float = 0.0, horizon: in
             np.isfinite(variance) and variance >= 0):
         raise ValueError(f"bmc: variance must be a finite number ≥ 0 (0: estimated from the "
                          f"residuals); got {variance!r}")
-    h = _check_count("horizon", horizon, 1)
-    big_n = _check_count("max_advisors", max_advisors, 1)
+    h = _check_count("horizon", horizon, 1, MAX_HORIZON)
+    big_n = _check_count("max_advisors", max_advisors, 1, MAX_ADVISORS)
     modes = {"episode": EPISODE_REFRESH, "step": STEP_REFRESH}
     if refresh not in modes:
         raise ValueError(f"bmc: refresh must be one of {sorted(modes)}; got {refresh!r}")

@@ -126,8 +126,8 @@ class CombinationRule:
             raise PluginError(f"combination rule {self.id!r}: a rule that reads the reward "
                               f"needs state_size ≥ 3 (state[0:3] are the step's); got "
                               f"{self.state_size}")
-        if self.logged and not (isinstance(self.log_at, int) and 0 <= self.log_at
-                                < max(1, self.state_size)):
+        index = isinstance(self.log_at, int) and not isinstance(self.log_at, bool)
+        if self.logged and not (index and 0 <= self.log_at < max(1, self.state_size)):
             raise PluginError(f"combination rule {self.id!r}: log_at must be an index into "
                               f"its state (0 to {max(1, self.state_size) - 1}); got "
                               f"{self.log_at!r}")

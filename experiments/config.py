@@ -223,7 +223,7 @@ def field_docs(cls) -> dict[str, str]:
     return docs
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _class_bodies(path: str) -> dict[str, list]:
     """The bodies of the top-level classes of the Python file ``path``, by name."""
     tree = ast.parse(Path(path).read_text(encoding="utf-8"))

@@ -272,10 +272,13 @@ def test_registered_and_named_by_the_combining_study():
     ({"prior": "flat"}, "prior must be a positive number"),
     ({"variance": -0.5}, r"variance must be a finite number ≥ 0 .*; got -0.5"),
     ({"variance": float("inf")}, "variance must be a finite number"),
-    ({"horizon": 0}, r"horizon must be an integer ≥ 1; got 0"),
-    ({"horizon": 2.5}, r"horizon must be an integer ≥ 1; got 2.5"),
+    ({"horizon": 0}, r"horizon must be an integer in \[1, 100000\]; got 0"),
+    ({"horizon": 2.5}, r"horizon must be an integer in \[1, 100000\]; got 2.5"),
+    ({"horizon": 10**9}, r"horizon must be an integer in \[1, 100000\]; got 1000000000"),
+    ({"horizon": True}, r"horizon must be an integer in \[1, 100000\]; got True"),
     ({"refresh": "trial"}, r"refresh must be one of \['episode', 'step'\]; got 'trial'"),
-    ({"max_advisors": 0}, "max_advisors must be an integer ≥ 1"),
+    ({"max_advisors": 0}, r"max_advisors must be an integer in \[1, 1024\]"),
+    ({"max_advisors": 10**6}, r"max_advisors must be an integer in \[1, 1024\]"),
 ])
 def test_bad_parameters(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -298,6 +301,9 @@ def test_a_rule_that_reads_the_reward_needs_room_for_it():
     with pytest.raises(PluginError, match="log_at must be an index into its state"):
         CombinationRule("my/r-v0", shaping=sum_shaping, bias=unit_bias, logged="x",
                         log_at=5, state_size=3)
+    with pytest.raises(PluginError, match="log_at must be an index into its state"):
+        CombinationRule("my/r-v0", shaping=sum_shaping, bias=unit_bias, logged="x",
+                        log_at=True, state_size=3)  # a bool is not an index
 
 
 def test_a_logged_rule_needs_room_for_every_advisors_value():

@@ -123,8 +123,8 @@ def make_adops(margin: float = 0.0, target: str = "sarsa",
     Raises:
         ValueError: naming the parameter.
     """
-    if not (isinstance(margin, (int, float, np.floating)) and np.isfinite(margin)
-            and margin >= 0):
+    number = isinstance(margin, (int, float, np.floating)) and not isinstance(margin, bool)
+    if not (number and np.isfinite(margin) and margin >= 0):
         raise ValueError(f"margin must be a finite number >= 0; got {margin!r}")
     if target not in TARGETS:
         raise ValueError(f"target must be one of {', '.join(TARGETS)}; got {target!r}")

@@ -116,7 +116,8 @@ def make_grm(matching: str = "delay", delay: int = 1, rho: float = 0.5,
     if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not (
             1 <= delay <= MAX_DELAY):
         raise ValueError(f"delay must be an integer in 1..{MAX_DELAY}; got {delay!r}")
-    if not (isinstance(rho, (int, float, np.floating)) and 0.0 <= rho <= 1.0):
+    number = isinstance(rho, (int, float, np.floating)) and not isinstance(rho, bool)
+    if not (number and 0.0 <= rho <= 1.0):
         raise ValueError(f"rho must be a number in [0, 1]; got {rho!r}")
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 0:
         raise ValueError(f"horizon must be an integer >= 0 (0: terminal only); got {horizon!r}")
