@@ -46,8 +46,11 @@ __all__ = ["ENV", "AFTER", "enabled", "kernel_ref", "resolve", "request", "flush
            "run_jobs", "pending", "wait"]
 
 ENV = "ADVICE_COMPILE_LATER"
-#: Seconds a run must have spent on the generic step for its specialised step to be asked for.
-AFTER = 1.0
+#: Seconds a run must have spent on the generic step (its first chunk aside, which may have
+#: compiled) for its specialised step to be asked for. Low: a process whose every step is
+#: specialised does not load the generic loop at all. Figure 1a's shortest variant spends
+#: about 0.3-0.6 s on the generic step, its longest several seconds.
+AFTER = 0.25
 FOLDER = "later"  #: The job files' folder, in the step cache (:func:`module_cache.cache_dir`).
 
 _JOBS: list[dict] = []
