@@ -365,12 +365,13 @@ class SarsaAgent(AdvisorWeights, PluginProbe, StepChoice, PythonApi):
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(steps=f"{steps[:, ep - 1].mean():.0f}")
-                if tier == "generic" and ep > n:  # not the first chunk: it may have compiled
+                if tier == "generic":
                     seconds = time.perf_counter() - began
                     on_generic += seconds
-                    promotion = promotion or self._promotion(
-                        ek, seconds / n * (n_episodes - ep),
-                        lambda e=ep: self._block_args(ek, every, form, e, 1, outputs, status, 0, 1))
+                    if ep > n:  # not at the first chunk's speed: it may have compiled
+                        promotion = promotion or self._promotion(ek, seconds / n * (
+                            n_episodes - ep), lambda e=ep: self._block_args(
+                                ek, every, form, e, 1, outputs, status, 0, 1))
             if tier == "generic" and promotion is None:
                 self._compile_later(ek, on_generic, self._block_args(
                     ek, every, form, 0, 1, outputs, status, 0, 1))

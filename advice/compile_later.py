@@ -7,8 +7,8 @@ and compiles the specialised step in the background only when the run ahead is l
 (:data:`advice.tiers.PROMOTE_AFTER`). A short run (each variant of Figure 1a takes about two
 seconds on the generic step) never reaches that, so without this module every later process
 ran it on the generic step again, about twice as slow as the specialised one. Here the agent
-asks for the specialised step *for next time* when a run has spent :data:`AFTER` seconds or
-more on the generic step: at the process's end one detached process (``nice``, its own
+asks for the specialised step *for next time* after every run on the generic step
+(:data:`AFTER`): at the process's end one detached process (``nice``, its own
 session, so that neither the user's process nor its terminal waits for it) compiles every
 step asked for into the caches, and the next process finds them there (``auto`` takes a
 cached specialised step at once).
@@ -46,11 +46,13 @@ __all__ = ["ENV", "AFTER", "enabled", "kernel_ref", "resolve", "request", "flush
            "run_jobs", "pending", "wait"]
 
 ENV = "ADVICE_COMPILE_LATER"
-#: Seconds a run must have spent on the generic step (its first chunk aside, which may have
-#: compiled) for its specialised step to be asked for. Low: a process whose every step is
-#: specialised does not load the generic loop at all. Figure 1a's shortest variant spends
-#: about 0.3-0.6 s on the generic step, its longest several seconds.
-AFTER = 0.25
+#: Seconds a run must have spent on the generic step (its first chunk too, which loads or
+#: compiles the generic loop) for its specialised step to be asked for: 0, every run. A
+#: threshold (0.25 s, 1 s) was tried: in one process only the first run pays for the generic
+#: loop, so Figure 1a's two short variants stayed under it and stayed on the generic step in
+#: every later process too, about 0.85 s more each than on the specialised step, which also
+#: spares such a process loading the generic loop at all.
+AFTER = 0.0
 FOLDER = "later"  #: The job files' folder, in the step cache (:func:`module_cache.cache_dir`).
 
 _JOBS: list[dict] = []

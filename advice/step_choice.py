@@ -116,7 +116,7 @@ class StepChoice:
         return tiers.Promotion(self._specialised(ek), "run_episodes", args_of(), self._entries)
 
     def _compile_later(self, ek, seconds: float, args: tuple) -> None:
-        """After a run that spent ``seconds`` on the generic step (first chunk aside): ask for
+        """After a run that spent ``seconds`` on the generic step: ask for
         its specialised step to be compiled once this process ends (:mod:`advice.
         compile_later`), if that is more than :data:`advice.compile_later.AFTER` and ``auto``
         would not have it compiled already."""
