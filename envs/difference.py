@@ -28,7 +28,8 @@ Agents whose episode has ended get D_i = 0 (the step ignores their actions).
 
 Only the joint kernel pays difference rewards: the compiled loop of several agents
 (:func:`advice.joint_loop.run_joint`) and the studies that run on it
-(``difference_rewards`` of :class:`experiments.studies.multi_grid.MultiGridConfig`); the
+(``difference_rewards`` of :class:`experiments.studies.multi_grid.MultiGridConfig` and of
+:class:`experiments.studies.multi_cart_pole.MultiCartPoleConfig`); the
 PettingZoo envs and their vector twins keep paying their own rewards. Each step costs n + 1
 steps of the environment, and a few small arrays.
 

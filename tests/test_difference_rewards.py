@@ -234,3 +234,45 @@ def test_bad_difference_kernels():
         difference_kernel(dataclasses.replace(grid, step=_noisy_step))
     assert difference_kernel(grid, UP).params[-1] == 0.0
     assert difference_kernel(grid, LEFT).params[-1] == 3.0
+
+
+def test_the_multi_cart_pole_study_pays_difference_rewards_when_asked():
+    """The study's config reaches the joint loop: the records equal the loop on the difference
+    kernel of the config's env, and differ from the plain study's."""
+    from experiments.studies.multi_agent import run_joint_learners
+    from experiments.studies.multi_cart_pole import (
+        MultiCartPoleConfig,
+        run_multi_cart_pole_task,
+    )
+    from experiments.studies.table_1 import cart_pole_features
+
+    kw = dict(runs=2, episodes=3, n_agents=2, max_steps=500, n_tilings=4, variants=("base",),
+              gammas=(0.8,))
+    config = MultiCartPoleConfig(**kw, difference_rewards=True, default_action=1)
+    frame = run_multi_cart_pole_task(config, "base", 0.8)
+    plain = run_multi_cart_pole_task(MultiCartPoleConfig(**kw), "base", 0.8)
+    venv = config.env()
+    learners = independent_learners(
+        venv.possible_agents, {}, n_actions=2, features=cart_pole_features(config),
+        runs=2, seed=config.seed, gamma=0.8, epsilon=config.epsilon,
+        alpha=StepSize(config.alpha, config.tau), divide_by_active=config.divide_by_tilings,
+        lam=config.lam, traces=config.traces)
+    log = run_joint_learners(venv, learners, 3, config.seed, False,
+                             difference_kernel(venv.joint_kernel(), 1))
+    np.testing.assert_array_equal(frame["return"].to_numpy(),
+                                  log.to_frame(variant="base", gamma=0.8)["return"].to_numpy())
+    # the plain study pays −1 to every agent at a fall; a fall the other push would not have
+    # prevented is no one's difference
+    assert (plain["return"] == -config.drop_penalty).any()
+    assert not np.array_equal(frame["return"].to_numpy(), plain["return"].to_numpy())
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"difference_rewards": "yes"}, "difference_rewards"),
+    ({"default_action": 2}, "default_action"), ({"default_action": -1}, "default_action"),
+    ({"default_action": True}, "default_action")])
+def test_bad_multi_cart_pole_difference_configs(kwargs, match):
+    from experiments.studies.multi_cart_pole import MultiCartPoleConfig
+
+    with pytest.raises(ValueError, match=match):
+        MultiCartPoleConfig(**kwargs)

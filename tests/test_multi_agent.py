@@ -343,7 +343,7 @@ def test_multi_cart_pole_wires_its_config_into_env_and_learners(tmp_path, monkey
                                  advised="first", force=7.0)
     seen = []
 
-    def fake_runner(venv, learners, n_episodes, seed, progress):
+    def fake_runner(venv, learners, n_episodes, seed, progress, kernel=None):
         seen.append((venv, learners))
         shape = (venv.num_envs, n_episodes, venv.n_agents)
         steps = np.arange(np.prod(shape)).reshape(shape) + 1

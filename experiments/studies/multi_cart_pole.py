@@ -17,6 +17,7 @@ import pandas as pd
 
 from advice import StepSize
 from advice.validation import check_choice, check_gammas, check_int
+from envs.difference import difference_kernel
 from envs.multi_cart_pole import MultiCartPoleVectorEnv
 from experiments.config import check_bounds, check_methods
 from experiments.labels import method_labels
@@ -26,6 +27,7 @@ from experiments.studies.agent_tables import agent_items, check_agents, variant_
 from experiments.studies.multi_agent import (
     ADVISED,
     STUDY_VARIANTS,
+    check_bool,
     independent_learners,
     run_joint_learners,
     shared_fields,
@@ -121,6 +123,13 @@ class MultiCartPoleConfig:
     """Reward −drop_penalty to every agent when the pole falls."""
     max_steps: int = _CART.max_steps
     """Steps after which the pole counts as balanced (the paper: 10000)."""
+    difference_rewards: bool = False
+    """Pay each agent its difference reward D_i = G(z) − G(z_{−i} + c_i) instead, G the sum of
+    the step's rewards (:mod:`envs.difference`); with a potential-based variant
+    (``static-pb``) each agent learns on D_i + F_i, Devlin et al.'s (2014) DRiP."""
+    default_action: int = 0
+    """Difference rewards only: the counterfactual push c_i, 0 (left) or 1 (right); the
+    cart-pole's agents always push, so there is no "stay"."""
     seed: int = _CART.seed
     """Root seed; run r of agent k uses the seeds of :func:`agent_seeds` in every task."""
 
@@ -136,6 +145,8 @@ class MultiCartPoleConfig:
         object.__setattr__(self, "tiling", tuple(self.tiling))
         object.__setattr__(self, "gammas", check_gammas("gammas", self.gammas, self.variants))
         check_choice("advised", self.advised, ADVISED)
+        check_bool("difference_rewards", self.difference_rewards)
+        check_int("default_action", self.default_action, low=0, high=1)
         check_bounds(self)  # before the shared fields' checks, which name CartPoleConfig
         self.single_agent_config()  # the shared fields, checked as the single-agent study does
         object.__setattr__(self, "agents", check_agents(self))
@@ -190,7 +201,9 @@ def run_multi_cart_pole_task(
         lam=config.lam,
         traces=config.traces,
     )
-    log = run_joint_learners(venv, learners, config.episodes, config.seed, progress)
+    kernel = (difference_kernel(venv.joint_kernel(), config.default_action)
+              if config.difference_rewards else None)
+    log = run_joint_learners(venv, learners, config.episodes, config.seed, progress, kernel)
     return log.to_frame(variant=variant, gamma=gamma)
 
 
@@ -231,7 +244,9 @@ def report_multi_cart_pole(config: MultiCartPoleConfig | None = None,
     return write_report(
         frame, Path(out),
         f"Multi-agent cart-pole, {config.n_agents} agents pushing one cart"
-        + (" (agent_0 advised only)" if config.advised == "first" else ""),
+        + (" (agent_0 advised only)" if config.advised == "first" else "")
+        + (f", difference rewards (c_i = {config.default_action})"
+           if config.difference_rewards else ""),
         config, config.variants, labels(config), agents_differ=False, logy=False,
         longer_is_better=True,
     )
