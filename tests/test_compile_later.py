@@ -107,3 +107,19 @@ def test_the_next_process_starts_on_the_step_the_first_left_compiled(tmp_path):
     assert second["tiers"] == ["specialised"]
     assert {k: second[k] for k in ("steps", "q", "phi")} == {
         k: first[k] for k in ("steps", "q", "phi")}
+
+
+def test_cache_info_counts_the_jobs_still_compiling(tmp_path, monkeypatch, capsys):
+    from experiments.cli import main
+
+    monkeypatch.setenv("ADVICE_CACHE_DIR", str(tmp_path / "c"))
+    later = tmp_path / "c" / compile_later.FOLDER
+    later.mkdir(parents=True)
+    (later / "123-abc.jobs").write_bytes(pickle.dumps([]))
+    assert main(["cache", "info"]) == 0
+    assert "1 job file of specialised steps compiling for next time" in capsys.readouterr().out
+    assert compile_later.pending() == [later / "123-abc.jobs"]
+    assert compile_later.wait() == 1  # not locked: no process compiles it, nothing to wait for
+    assert compile_later.run_jobs(later / "123-abc.jobs") == 0
+    monkeypatch.setattr(compile_later, "_JOBS", [])
+    assert compile_later.flush() is None  # nothing asked for: no file, no process
