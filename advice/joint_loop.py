@@ -27,8 +27,10 @@ padded size serves any set of agents and plugins. Every per-step array leads wit
 
 from __future__ import annotations
 
+import os
 import time
 import types
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -44,6 +46,7 @@ from advice.progress import progress_bar
 from advice.rng import ENV_STREAM, env_streams  # noqa: F401 - ENV_STREAM kept here too
 from advice.scratch import release, zeros_floats, zeros_ints
 from advice.step import NOT_COVERED, Tables
+from advice.validation import check_int, threads_from_environment
 
 __all__ = ["MAX_AGENTS", "PADDINGS", "Member", "JointTask", "JointWork", "JointOutputs", "JointLog",
            "TEMPLATES", "instantiate", "joint_episodes", "run_joint"]
@@ -370,13 +373,13 @@ def _check(kernel, agents) -> None:
             raise ValueError(f"agent {k}: more advisors than the generic step serves")
 
 
-def _member(agent, status: np.ndarray) -> Member:
-    """``agent`` as a :class:`Member` of the joint loop (views of its arrays; its runs'
-    status codes go to ``status``)."""
+def _member(agent, status: np.ndarray, lo: int = 0, hi: int | None = None) -> Member:
+    """``agent``'s runs ``lo:hi`` as a :class:`Member` of the joint loop (views of its arrays;
+    their status codes go to ``status[lo:hi]``)."""
     step = agent._generic()  # the generic tier's tables: every kernel by address
     every, form = agent.step_size.codes
     return Member(
-        Tables(step.table, step.members, agent._lc), agent._learning(status),
+        Tables(step.table, step.members, agent._lc), agent._learning(status, lo, hi),
         agent.features.params, int(agent.features.n_active),
         Decay(float(agent.step_size.tau), int(every), int(form)),
     )
@@ -393,7 +396,7 @@ def _entry(args: tuple) -> Any:
 
 
 def run_joint(kernel, agents, n_episodes: int, seed: int = 0,
-              progress: bool | None = None) -> JointLog:
+              progress: bool | None = None, threads: int | None = None) -> JointLog:
     """Run ``n_episodes`` episodes of every run, every agent learning on its own transitions.
 
     Args:
@@ -404,6 +407,8 @@ def run_joint(kernel, agents, n_episodes: int, seed: int = 0,
         n_episodes: Episodes per run (≥ 1).
         seed: Root seed of the environment's streams (one per run, apart from the agents').
         progress: Show a progress bar (default: only on a terminal).
+        threads: Threads the runs are split over (default ``ADVICE_THREADS``, else all
+            cores). Each run has its own streams, so the results do not depend on it.
 
     Returns:
         The :class:`JointLog` of these episodes.
@@ -415,8 +420,6 @@ def run_joint(kernel, agents, n_episodes: int, seed: int = 0,
             ``agent.run`` raises them, a state the features do not cover.
         advice.PluginError: A plugin returned a non-finite value (as ``agent.run``).
     """
-    from advice.validation import check_int
-
     n_episodes = check_int("n_episodes", n_episodes, low=1)
     agents = list(agents)
     _check(kernel, agents)
@@ -448,13 +451,21 @@ def run_joint(kernel, agents, n_episodes: int, seed: int = 0,
                        np.zeros((runs, n_episodes, n), dtype=np.bool_),
                        np.zeros((runs, n_episodes), dtype=np.int64))
     entry = _entry((members, task, env, 0, 1, out))
+    blocks = _blocks(agents, statuses, padded, env, out,
+                     threads_from_environment(os.cpu_count() or 1) if threads is None
+                     else check_int("threads", threads, low=1))
+    pool = ThreadPoolExecutor(len(blocks)) if len(blocks) > 1 else None
     bar = progress_bar(n_episodes, progress, f"{kernel.name} x{runs} runs", "episode")
     ep, chunk = 0, 1
     try:
         while ep < n_episodes:  # chunks that grow while a call takes under 0.1 s
             size = min(chunk, n_episodes - ep)
             began = time.perf_counter()
-            entry(members, task, env, ep, size, out)
+            if pool is None:
+                entry(members, task, env, ep, size, out)
+            else:  # the entry releases the GIL: the blocks of runs advance at once
+                for done in [pool.submit(entry, m, task, w, ep, size, o) for m, w, o in blocks]:
+                    done.result()
             for agent, status in zip(agents, statuses, strict=True):
                 agent._raise_status(status)  # every agent checked before any counts on
             for agent in agents:
@@ -467,4 +478,21 @@ def run_joint(kernel, agents, n_episodes: int, seed: int = 0,
     finally:
         if bar is not None:
             bar.close()
+        if pool is not None:
+            pool.shutdown()
     return JointLog(*out)
+
+
+def _blocks(agents, statuses, padded: int, env: JointWork, out: JointOutputs,
+            threads: int) -> list[tuple]:
+    """The runs split into one block per thread (at most one per run): each block's padded
+    members, environment arrays and outputs, all views of the whole's."""
+    runs = agents[0].runs
+    bounds = np.linspace(0, runs, min(threads, runs) + 1).astype(int)
+    blocks = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        members = [_member(a, s, lo, hi) for a, s in zip(agents, statuses, strict=True)]
+        blocks.append((tuple(members + [members[-1]] * (padded - len(agents))),
+                       JointWork(*(a[lo:hi] for a in env)),
+                       JointOutputs(*(o[lo:hi] for o in out))))
+    return blocks

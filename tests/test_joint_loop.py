@@ -125,3 +125,20 @@ def test_benchmark_times_the_joint_loop_beside_the_single_agent_loop(capsys):
     assert min(row["joint_rate"], row["python_rate"], row["single_generic_rate"],
                row["single_specialised_rate"]) > 0
     assert "joint loop" in capsys.readouterr().out
+
+
+def test_the_runs_split_over_threads_give_the_same_bytes():
+    """Each run has its own streams: three runs in one block or in three blocks on three
+    threads learn the same steps, returns, Q and Φ, bit for bit."""
+    advice = {"agent_0": [Advisor("dynamic-pb-vf", signal="grid/right-down-v0", beta=0.1)]}
+    venv = MultiGridVectorEnv(num_envs=3, n_agents=3, size=5, max_steps=150)
+    one, three = _learners(venv, advice, 3, 5), _learners(venv, advice, 3, 5)
+    a = run_joint_learners(venv, one, 6, threads=1)
+    b = run_joint_learners(venv, three, 6, threads=3)
+    for field in ("steps", "returns", "shaping", "truncated", "team_steps"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    for x, y in zip(one, three, strict=True):
+        np.testing.assert_array_equal(x.q, y.q)
+        np.testing.assert_array_equal(x.phi, y.phi)
+    with pytest.raises(ValueError, match="threads must be an integer"):
+        run_joint_learners(venv, _learners(venv, advice, 3, 5), 1, threads=0)

@@ -14,6 +14,7 @@ runs and episodes, one thread, in both tiers (the joint loop runs the generic on
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 from collections.abc import Sequence
 
@@ -61,8 +62,9 @@ def time_joint(variant: str = "base", n_agents: int = 3, runs: int = 50, episode
                size: int = 20, seed: int = 0) -> dict:
     """The joint loop's ``steps`` (agent-steps), ``seconds`` and ``rate``, after a warm-up
     run of 2 runs x 2 episodes (which compiles or loads the loop: the same types)."""
-    _timed(run_joint_learners, variant, n_agents, 2, 2, size, seed)
-    return _timed(run_joint_learners, variant, n_agents, runs, episodes, size, seed)
+    one_thread = functools.partial(run_joint_learners, threads=1)  # as the single-agent loop
+    _timed(one_thread, variant, n_agents, 2, 2, size, seed)
+    return _timed(one_thread, variant, n_agents, runs, episodes, size, seed)
 
 
 def time_python(variant: str = "base", n_agents: int = 3, runs: int = 50, episodes: int = 2,

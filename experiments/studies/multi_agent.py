@@ -383,18 +383,19 @@ def run_independent_learners(
 
 def run_joint_learners(
     venv, learners: Sequence[SarsaAgent], n_episodes: int, seed: int | None = None,
-    progress: bool | None = None, kernel=None,
+    progress: bool | None = None, kernel=None, threads: int | None = None,
 ) -> MultiAgentLog:
     """:func:`run_independent_learners` in one compiled loop
     (:func:`advice.joint_loop.run_joint` on ``venv.joint_kernel()``): the same arguments
     and, bit for bit, the same log, Q, Φ and random streams (``seed``: the env's streams,
     which the grid does not use), except that with per-step α decay (``alpha_every="step"``)
     α also decays after each transition, which the Python runner never does.
-    ``kernel`` replaces ``venv.joint_kernel()`` (difference rewards: :mod:`envs.difference`).
+    ``kernel`` replaces ``venv.joint_kernel()`` (difference rewards: :mod:`envs.difference`);
+    ``threads`` splits the runs (default ``ADVICE_THREADS``, else all cores; same results).
     """
     _check_runner_args(venv, learners, n_episodes)
     kernel = venv.joint_kernel() if kernel is None else kernel
-    log = run_joint(kernel, list(learners), n_episodes, seed or 0, progress)
+    log = run_joint(kernel, list(learners), n_episodes, seed or 0, progress, threads)
     return MultiAgentLog(list(venv.possible_agents), log.steps, log.returns, log.shaping,
                          log.truncated, log.team_steps)
 
