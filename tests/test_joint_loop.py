@@ -119,12 +119,14 @@ def test_benchmark_times_the_joint_loop_beside_the_single_agent_loop(capsys):
     from experiments.benchmarks.cli import benchmark
 
     out = benchmark(["--task", "multi-agent", "--agents", "2", "--runs", "2", "--episodes", "2",
-                     "--size", "4", "--python-episodes", "1", "--multi-variants", "base"])
+                     "--size", "4", "--python-episodes", "1", "--multi-variants", "base",
+                     "--joint-threads", "2"])
     (row,) = out["joint"]
-    assert row["joint_steps"] > 0 and row["agents"] == 2
+    assert row["joint_steps"] > 0 and row["agents"] == 2 and row["joint_threads"] == 2
     assert min(row["joint_rate"], row["python_rate"], row["single_generic_rate"],
-               row["single_specialised_rate"]) > 0
-    assert "joint loop" in capsys.readouterr().out
+               row["single_specialised_rate"], row["joint_threaded_rate"]) > 0
+    text = capsys.readouterr().out
+    assert "joint loop" in text and "base: the joint loop on 2 threads:" in text
 
 
 def test_the_runs_split_over_threads_give_the_same_bytes():

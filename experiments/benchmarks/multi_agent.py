@@ -59,12 +59,13 @@ def _timed(runner, variant, n_agents, runs, episodes, size, seed) -> dict:
 
 
 def time_joint(variant: str = "base", n_agents: int = 3, runs: int = 50, episodes: int = 100,
-               size: int = 20, seed: int = 0) -> dict:
-    """The joint loop's ``steps`` (agent-steps), ``seconds`` and ``rate``, after a warm-up
-    run of 2 runs x 2 episodes (which compiles or loads the loop: the same types)."""
-    one_thread = functools.partial(run_joint_learners, threads=1)  # as the single-agent loop
-    _timed(one_thread, variant, n_agents, 2, 2, size, seed)
-    return _timed(one_thread, variant, n_agents, runs, episodes, size, seed)
+               size: int = 20, seed: int = 0, threads: int = 1) -> dict:
+    """The joint loop's ``steps`` (agent-steps), ``seconds`` (wall) and ``rate`` on
+    ``threads`` threads (1: as the single-agent loop is timed), after a warm-up run of 2 runs
+    x 2 episodes (which compiles or loads the loop: the same types)."""
+    runner = functools.partial(run_joint_learners, threads=threads)
+    _timed(runner, variant, n_agents, 2, 2, size, seed)
+    return _timed(runner, variant, n_agents, runs, episodes, size, seed)
 
 
 def time_python(variant: str = "base", n_agents: int = 3, runs: int = 50, episodes: int = 2,
@@ -77,9 +78,11 @@ def time_python(variant: str = "base", n_agents: int = 3, runs: int = 50, episod
 
 def measure(variants: Sequence[str] = ("base", "dynamic-pb-vf"), n_agents: int = 3,
             runs: int = 50, episodes: int = 100, size: int = 20, seed: int = 0,
-            python_episodes: int = 2, log=print) -> list[dict]:
+            python_episodes: int = 2, log=print, joint_threads: int = 0) -> list[dict]:
     """One row per variant: the joint loop's, the Python runner's and the single-agent loop's
-    agent-steps per second (one thread; the single-agent loop in both tiers)."""
+    agent-steps per second (one thread; the single-agent loop in both tiers); with
+    ``joint_threads`` > 1, the joint loop's on that many threads too (``joint_threaded_rate``,
+    wall-clock)."""
     rows = []
     for variant in variants:
         log(f"  {variant}: joint loop ...")
@@ -91,7 +94,13 @@ def measure(variants: Sequence[str] = ("base", "dynamic-pb-vf"), n_agents: int =
         log(f"  {variant}: single-agent loop ...")
         single = {jit: time_library(variant, runs, episodes, size, seed, threads=1, jit=jit)
                   for jit in ("generic", "specialised")}
+        threaded = None
+        if joint_threads > 1:
+            log(f"  {variant}: joint loop on {joint_threads} threads ...")
+            threaded = time_joint(variant, n_agents, runs, episodes, size, seed,
+                                  joint_threads)["rate"]
         rows.append({
+            "joint_threads": joint_threads, "joint_threaded_rate": threaded,
             "variant": variant, "agents": n_agents, "runs": runs, "episodes": episodes,
             "joint_steps": joint["steps"], "joint_seconds": joint["seconds"],
             "joint_rate": joint["rate"],
@@ -122,6 +131,11 @@ def format_rows(rows: Sequence[dict]) -> str:
             f"{r['joint_rate'] / r['single_generic_rate']:.2f} | "
             f"{r['joint_rate'] / r['single_specialised_rate']:.2f} |"
         )
+    for r in rows:
+        if r.get("joint_threaded_rate"):
+            lines.append(f"\n{r['variant']}: the joint loop on {r['joint_threads']} threads: "
+                         f"{m(r['joint_threaded_rate'])} M agent-steps/s (wall), "
+                         f"{r['joint_threaded_rate'] / r['joint_rate']:.2f}x one thread's")
     return "\n".join(lines)
 
 
@@ -144,6 +158,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="variants (every agent advised; default base dynamic-pb-vf)")
     parser.add_argument("--python-episodes", type=int, default=2,
                         help="episodes of the timed Python runner (0: not timed; default 2)")
+    parser.add_argument("--joint-threads", type=int, default=0,
+                        help="also time the joint loop on this many threads (0: not; "
+                        "default 0)")
     return parser
 
 
@@ -154,7 +171,7 @@ def main(argv: Sequence[str] | None = None) -> list[dict]:
     print(f"Multi-agent grid {args.size}x{args.size}: {args.agents} agents x {args.runs} runs "
           f"x {args.episodes} episodes, one thread ...")
     rows = measure(args.multi_variants, args.agents, args.runs, args.episodes, args.size,
-                   args.seed, args.python_episodes)
+                   args.seed, args.python_episodes, joint_threads=args.joint_threads)
     print()
     print(format_rows(rows))
     for r in rows:
