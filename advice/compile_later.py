@@ -17,8 +17,9 @@ What goes to that process is a *job*: every kernel of the step named by its modu
 qualified name (so only kernels importable by name qualify: a kernel written in a notebook or
 in ``__main__`` does not, and its step is not asked for), the step's options, the expected
 module name (a changed source gives another name, and the job is dropped), and the entry
-point's numba signature. A job file is locked (``flock``) from the moment it is written until
-its compilations are done, which is what :func:`wait` waits on.
+point's numba signature. A job file is locked (``flock``) from the moment it is named until
+its compilations are done, which is what :func:`wait` waits on; one found unlocked was left by
+a killed process, and :func:`pending` removes it.
 
 ``ADVICE_COMPILE_LATER=0`` turns this off (the test suite does: a test that wants it says so).
 """
@@ -146,12 +147,14 @@ def flush() -> Path | None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"{os.getpid()}-{id(jobs):x}.jobs"
-        fd = os.open(path, os.O_CREAT | os.O_RDWR | os.O_TRUNC, 0o600)
+        fresh = path.with_suffix(".new")
+        fd = os.open(fresh, os.O_CREAT | os.O_RDWR | os.O_TRUNC, 0o600)
     except OSError:
         return None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)  # held by the child (it inherits fd) until it is done
         os.write(fd, pickle.dumps(jobs))
+        os.replace(fresh, path)  # named a job only once locked (pending removes unlocked ones)
         env = dict(os.environ, ADVICE_CACHE_DIR=str(module_cache.cache_dir()),
                    PYTHONWARNINGS="ignore")
         with open(folder / "compile.log", "ab") as log:  # what went wrong, if anything
@@ -161,6 +164,7 @@ def flush() -> Path | None:
                 stdout=log, stderr=log, close_fds=True,
             )
     except OSError:
+        fresh.unlink(missing_ok=True)
         path.unlink(missing_ok=True)
         return None
     finally:
@@ -208,9 +212,29 @@ def run_jobs(path: Path) -> int:
 
 
 def pending(folder: Path | None = None) -> list[Path]:
-    """The job files not yet done in the step cache (or ``folder``)."""
+    """The job files of the step cache (or ``folder``) still compiling. A job file is locked
+    from the moment it is written until its process is done, so one that is not locked was
+    left by a process that was killed: it is removed (its steps are asked for again by the
+    next run that needs them)."""
     folder = (folder or module_cache.cache_dir()) / FOLDER
-    return sorted(folder.glob("*.jobs")) if folder.is_dir() else []
+    paths = sorted(folder.glob("*.jobs")) if folder.is_dir() else []
+    return [path for path in paths if not _stale(path)]
+
+
+def _stale(path: Path) -> bool:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
+        return True  # done meanwhile
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return False  # locked: its process is compiling it
+    else:
+        path.unlink(missing_ok=True)
+        return True
+    finally:
+        os.close(fd)
 
 
 def wait(folder: Path | None = None) -> int:

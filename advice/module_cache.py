@@ -319,7 +319,13 @@ def info() -> dict[str, Any]:
     n_checks = len(list(checks.glob("probe-*"))) if checks.is_dir() else 0
     return {"folder": str(folder), "steps": steps, "files": total_files, "bytes": total_bytes,
             "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR"), "tiers": tiers,
-            "checks": n_checks, "later": len(list((folder / "later").glob("*.jobs")))}
+            "checks": n_checks, "later": len(_pending_jobs())}
+
+
+def _pending_jobs() -> list[Path]:
+    from advice import compile_later  # it builds on this module
+
+    return compile_later.pending() if compile_later.fcntl is not None else []
 
 
 def clear() -> int:

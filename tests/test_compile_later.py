@@ -110,16 +110,27 @@ def test_the_next_process_starts_on_the_step_the_first_left_compiled(tmp_path):
 
 
 def test_cache_info_counts_the_jobs_still_compiling(tmp_path, monkeypatch, capsys):
+    import fcntl
+
     from experiments.cli import main
 
     monkeypatch.setenv("ADVICE_CACHE_DIR", str(tmp_path / "c"))
     later = tmp_path / "c" / compile_later.FOLDER
     later.mkdir(parents=True)
-    (later / "123-abc.jobs").write_bytes(pickle.dumps([]))
-    assert main(["cache", "info"]) == 0
-    assert "1 job file of specialised steps compiling for next time" in capsys.readouterr().out
-    assert compile_later.pending() == [later / "123-abc.jobs"]
-    assert compile_later.wait() == 1  # not locked: no process compiles it, nothing to wait for
-    assert compile_later.run_jobs(later / "123-abc.jobs") == 0
+    live, stale = later / "123-abc.jobs", later / "456-def.jobs"
+    for path in (live, stale):
+        path.write_bytes(pickle.dumps([]))
+    assert compile_later.run_jobs(live) == 0
+    fd = os.open(live, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)  # as the compiling process holds it
+    try:
+        assert main(["cache", "info"]) == 0
+        out = capsys.readouterr().out
+        assert "1 job file of specialised steps compiling for next time" in out
+        assert compile_later.pending() == [live]
+        assert not stale.exists()  # left by a killed process (not locked): removed
+    finally:
+        os.close(fd)
+    assert compile_later.pending() == [] and not live.exists()
     monkeypatch.setattr(compile_later, "_JOBS", [])
     assert compile_later.flush() is None  # nothing asked for: no file, no process
