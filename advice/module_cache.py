@@ -280,15 +280,13 @@ def info() -> dict[str, Any]:
     """What the cache holds: its folder, the generated steps and kernels and the bytes on disk.
 
     Returns:
-        ``{"folder", "steps", "files", "bytes", "numba_cache_dir", "tiers", "checks",
-        "later"}``;
+        ``{"folder", "steps", "files", "bytes", "numba_cache_dir", "tiers", "checks"}``;
         ``steps`` is a list of ``{"name", "tier", "advisors", "compiled", "bytes"}``, one per
         generated module: ``tier`` is ``specialised`` (a step for one set of plugins),
         ``generic`` (the step compiled once for every set) or ``kernel`` (one kernel compiled
         for the generic step; ``advisors`` then says which kernel, in which role);
         ``compiled``: numba cache files found beside it; ``tiers`` counts the modules per
-        tier, ``checks`` the plugin probes remembered as passed, ``later`` the job files of
-        steps still compiling for next time (:mod:`advice.compile_later`).
+        tier, ``checks`` the plugin probes remembered as passed.
     """
     folder = cache_dir()
     steps = []
@@ -319,13 +317,7 @@ def info() -> dict[str, Any]:
     n_checks = len(list(checks.glob("probe-*"))) if checks.is_dir() else 0
     return {"folder": str(folder), "steps": steps, "files": total_files, "bytes": total_bytes,
             "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR"), "tiers": tiers,
-            "checks": n_checks, "later": len(_pending_jobs())}
-
-
-def _pending_jobs() -> list[Path]:
-    from advice import compile_later  # it builds on this module
-
-    return compile_later.pending() if compile_later.fcntl is not None else []
+            "checks": n_checks}
 
 
 def clear() -> int:

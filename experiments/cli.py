@@ -226,7 +226,7 @@ def _plugin_line(registry, id: str) -> str:
 
 
 def _cache(args) -> int:
-    from advice import module_cache
+    from advice import compile_later, module_cache
 
     if args.action == "clear":
         removed = module_cache.clear()
@@ -240,9 +240,10 @@ def _cache(args) -> int:
           f"{tiers['specialised']} specialised step{'s' * (tiers['specialised'] != 1)}; "
           f"{info['checks']} plugin probes passed; {info['files']} files, "
           f"{info['bytes'] / 1e6:.1f} MB")
-    if info["later"]:
-        print(f"{info['later']} job file{'s' * (info['later'] != 1)} of specialised steps "
-              "compiling for next time, in the background (advice.compile_later)")
+    later = len(compile_later.pending()) if compile_later.fcntl is not None else 0
+    if later:
+        print(f"{later} job file{'s' * (later != 1)} of specialised steps compiling for next "
+              "time, in the background (advice.compile_later)")
     if info["numba_cache_dir"]:
         print(f"(NUMBA_CACHE_DIR={info['numba_cache_dir']}: numba's files are kept there)")
     for step in info["steps"]:
