@@ -217,8 +217,9 @@ def pending(folder: Path | None = None) -> list[Path]:
     left by a process that was killed: it is removed (its steps are asked for again by the
     next run that needs them)."""
     folder = (folder or module_cache.cache_dir()) / FOLDER
-    paths = sorted(folder.glob("*.jobs")) if folder.is_dir() else []
-    return [path for path in paths if not _stale(path)]
+    if fcntl is None or not folder.is_dir():  # no flock: nothing is ever compiled detached
+        return []
+    return [path for path in sorted(folder.glob("*.jobs")) if not _stale(path)]
 
 
 def _stale(path: Path) -> bool:

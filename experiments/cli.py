@@ -240,7 +240,7 @@ def _cache(args) -> int:
           f"{tiers['specialised']} specialised step{'s' * (tiers['specialised'] != 1)}; "
           f"{info['checks']} plugin probes passed; {info['files']} files, "
           f"{info['bytes'] / 1e6:.1f} MB")
-    later = len(compile_later.pending()) if compile_later.fcntl is not None else 0
+    later = len(compile_later.pending())
     if later:
         print(f"{later} job file{'s' * (later != 1)} of specialised steps compiling for next "
               "time, in the background (advice.compile_later)")
