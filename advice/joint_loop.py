@@ -45,6 +45,7 @@ from advice.kernels import PER_EPISODE, PER_STEP, Decay, Learning, decay_alpha
 from advice.progress import progress_bar
 from advice.rng import ENV_STREAM, env_streams  # noqa: F401 - ENV_STREAM kept here too
 from advice.scratch import release, zeros_floats, zeros_ints
+from advice.stashed import stash, stashed_at
 from advice.step import NOT_COVERED, Tables
 from advice.validation import check_int, threads_from_environment
 
@@ -137,40 +138,24 @@ def _member_run(member, r, floats, ints, fo, io, d):
 
 
 @njit(inline="always")
-def _agent_run(members, j, r, fl, it, n, d):
-    """Agent ``j``'s :func:`_member_run` of run ``r`` (past the last agent: the last's)."""
-    k = min(j, n - 1)
-    return _member_run(members[k], r, fl, it, it[2 * n + k], it[3 * n + k], d)
-
-
-def _agent_runs_source(count: int) -> str:
-    """Source of ``_agent_runs`` for ``count`` members: every agent's observations and run
-    view of run ``r``, made once a run, as a tuple of ``count`` entries (one per agent, then
-    the last repeated)."""
-    items = ", ".join(f"_agent_run(members, {j}, r, fl, it, n, d)" for j in range(count))
-    return f"def _agent_runs(members, r, fl, it, n, d):\n    return ({items},)\n"
-
-
-def _agent_runs_of(count: int):
-    """The compiled ``_agent_runs`` of ``count`` members (see :func:`_agent_runs_source`)."""
-    namespace: dict = {}
-    exec(_agent_runs_source(count), globals(), namespace)
-    return njit(inline="always")(namespace["_agent_runs"])
-
-
-_agent_runs = _agent_runs_of(MAX_AGENTS)  # the templates' own; instantiate binds each padding's
+def _agent_run(members, k, r, work, n, d):
+    """Agent ``k``'s :func:`_member_run` of run ``r``, made where it is used (a few slices:
+    cheaper than keeping every agent's, whose copies grow the compilation with the padding);
+    ``members`` is the agents' tuple, stashed (:func:`advice.stashed.stash`)."""
+    fl, it = work
+    return _member_run(stashed_at(members, k), r, fl, it, it[2 * n + k], it[3 * n + k], d)
 
 
 @njit(inline="always")
-def _start(members, views, task, env, work, r, ep, out):
+def _start(members, task, env, work, r, ep, out):
     """Run ``r``'s episode start: the joint reset, then every agent's first action. Writes
     the agents' actions and counts; False when an agent's run stopped (its status set)."""
     n = task.n_agents
     fl, it = work
     call_env_reset(task.kernels[1], env.states[r], task.env_params, env.rng[r])
     for k in range(n):
-        m = members[k]
-        s, s2, run = views[k]
+        m = stashed_at(members, k)  # the agents' tuple, stashed
+        s, s2, run = _agent_run(members, k, r, work, n, task.obs_dim)
         call_observe(task.kernels[2], env.states[r], k, task.env_params, s)
         if not covered(m.tab.adv, s, m.feat_params, run.idx, m.state.q.shape[2]):
             m.state.status[r] = NOT_COVERED
@@ -247,12 +232,13 @@ def joint_episodes(members, task, env, first_episode, n_episodes, out):
     """
     members, task, env, out = borrowed((members, task, env, out))
     n, d = task.n_agents, task.obs_dim
+    ms = stash(members)  # entry k read from memory, not switched over (advice.stashed)
     for r in range(env.states.shape[0]):
         n_floats = 2 * n
         n_ints = 4 * n
         for k in range(n):
-            n_floats += _floats_of(members[k], d)
-            n_ints += 2 * members[k].n_active
+            n_floats += _floats_of(stashed_at(ms, k), d)
+            n_ints += 2 * stashed_at(ms, k).n_active
         floats = zeros_floats(n_floats)
         ints = zeros_ints(n_ints)
         fl = borrowed(floats)  # returns (n), shaping (n), then each agent's scratch
@@ -262,16 +248,15 @@ def joint_episodes(members, task, env, first_episode, n_episodes, out):
         for k in range(n):
             it[2 * n + k] = fo
             it[3 * n + k] = io
-            fo += _floats_of(members[k], d)
-            io += 2 * members[k].n_active
-        views = _agent_runs(members, r, fl, it, n, d)
+            fo += _floats_of(stashed_at(ms, k), d)
+            io += 2 * stashed_at(ms, k).n_active
         work = (fl, it)
         fine = True
         for ep in range(first_episode, first_episode + n_episodes):
             for k in range(n):
-                if members[k].state.status[r] != 0:
+                if stashed_at(ms, k).state.status[r] != 0:
                     fine = False
-            if not fine or not _start(members, views, task, env, work, r, ep, out):
+            if not fine or not _start(ms, task, env, work, r, ep, out):
                 break
             t = 0
             while fine:
@@ -284,7 +269,8 @@ def joint_episodes(members, task, env, first_episode, n_episodes, out):
                 going = False
                 for k in range(n):
                     if env.live[r, k]:
-                        still, fine = _learn(members[k], views[k], k, task, env, work,
+                        view = _agent_run(ms, k, r, work, n, d)
+                        still, fine = _learn(stashed_at(ms, k), view, k, task, env, work,
                                              (r, ep, t), out)
                         going |= still
                         if not fine:
@@ -311,7 +297,7 @@ def instantiate(loop: dict, padding: int) -> dict:
     of :data:`PADDINGS`), bound to ``loop``, a generated module's copies of the step's and the
     loop's functions (:func:`advice.kernels.instantiate`): its ``covered``, ``first_action``
     and ``transition``."""
-    merged = {**globals(), **loop, "_agent_runs": _agent_runs_of(padding)}
+    merged = {**globals(), **loop}
     copies = {}
     for name in TEMPLATES:
         fn = globals()[name].py_func

@@ -1,0 +1,70 @@
+"""Tuples indexed at run time through memory: one copy of the code, whatever their length.
+
+numba lowers ``tup[k]`` of a homogeneous tuple with a run-time ``k`` as a switch over every
+entry that copies the whole entry through a phi node: for a tuple of agents' tables (hundreds
+of fields each) every such access is as many struct copies as the tuple has entries, which is
+what made each step of the joint loop (:mod:`advice.joint_loop`) copy every agent's tables.
+:func:`stash` stores the tuple once in the function's stack frame and returns a
+:class:`Stashed` pointer to it, a single machine word that carries the tuple's type;
+:func:`stashed_at` reads entry ``k`` from there, and LLVM loads only the fields the code uses.
+Passing the pointer rather than the tuple also spares the compiler a copy of the whole tuple
+in every inlined function that takes it (LLVM's SROA splits each such copy into its fields,
+most of the joint loop's compilation).
+
+Use inside a compiled function only: the stash lives as long as the function's frame (its slot
+is in the entry block, overwritten by the next stash at the same site).
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic, models, register_model
+
+__all__ = ["Stashed", "stash", "stashed_at"]
+
+
+class Stashed(types.Type):
+    """numba type of a pointer to a stashed homogeneous tuple of type ``tup``."""
+
+    def __init__(self, tup: types.UniTuple):
+        self.tup = tup
+        super().__init__(name=f"Stashed({tup})")
+
+
+register_model(Stashed)(models.OpaqueModel)
+
+
+@intrinsic
+def stash(typingctx, tup):
+    """A :class:`Stashed` pointer to a copy of the homogeneous tuple ``tup`` in this
+    function's frame."""
+    if not isinstance(tup, types.UniTuple):
+        return None
+
+    def codegen(context, builder, signature, args):
+        slot = cgutils.alloca_once(builder, context.get_value_type(tup))
+        builder.store(args[0], slot)
+        # The slot's address passes through an empty inline asm: LLVM cannot see where it
+        # goes, so its SROA does not try to split a slot of thousands of fields.
+        launder = ir.FunctionType(cgutils.voidptr_t, [cgutils.voidptr_t])
+        return builder.asm(launder, "", "=r,0", [builder.bitcast(slot, cgutils.voidptr_t)],
+                           side_effect=False)
+
+    return Stashed(tup)(tup), codegen
+
+
+@intrinsic
+def stashed_at(typingctx, where, k):
+    """Entry ``k`` of the tuple :func:`stash` stored at ``where``. ``k`` must be in range:
+    it is not checked."""
+    if not isinstance(where, Stashed) or not isinstance(k, types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = builder.bitcast(args[0], context.get_value_type(where.tup).as_pointer())
+        index = context.cast(builder, args[1], signature.args[1], types.intp)
+        entry = builder.gep(array, [context.get_constant(types.intp, 0), index], inbounds=True)
+        return builder.load(entry)
+
+    return where.tup.dtype(where, k), codegen
