@@ -4,6 +4,7 @@ generic step leaves its specialised step compiled for the next process."""
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 
@@ -87,7 +88,24 @@ def test_a_step_whose_kernel_has_no_importable_name_is_not_asked_for(monkeypatch
     assert compile_later._JOBS == []
 
 
+def _with_the_generic_loop(cache):
+    """A new step cache ``cache`` holding only the generic loop, copied (with its times, which
+    numba's index checks) from this process's cache once it is compiled there: the test needs
+    the specialised step uncompiled, not the loop every set of plugins shares. (Where numba's
+    own cache is elsewhere, ``NUMBA_CACHE_DIR``, the copy is not found and the loop compiles.)"""
+    from advice import generic_step, module_cache
+
+    _agent(jit="generic").run(GridWorldEnv(size=4, max_steps=50), 1, progress=False)
+    cache.mkdir()
+    (cache / "__pycache__").mkdir()
+    source = module_cache.cache_dir()
+    for path in [*source.glob(generic_step.LOOP_PREFIX + "*"),
+                 *source.glob(f"__pycache__/{generic_step.LOOP_PREFIX}*")]:
+        shutil.copy2(path, cache / path.relative_to(source))
+
+
 def test_the_next_process_starts_on_the_step_the_first_left_compiled(tmp_path):
+    _with_the_generic_loop(tmp_path / "cache")
     env = {**os.environ, "ADVICE_CACHE_DIR": str(tmp_path / "cache"),
            compile_later.ENV: "1", "ADVICE_JIT": "auto"}
 
