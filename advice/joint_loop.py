@@ -45,7 +45,7 @@ from advice.kernels import PER_EPISODE, PER_STEP, Decay, Learning, decay_alpha
 from advice.progress import progress_bar
 from advice.rng import ENV_STREAM, env_streams  # noqa: F401 - ENV_STREAM kept here too
 from advice.scratch import release, zeros_floats, zeros_ints
-from advice.stashed import stash, stashed_at
+from advice.stashed import stash, stash_copies, stash_put, stashed_at
 from advice.step import NOT_COVERED, Tables
 from advice.validation import check_int, threads_from_environment
 
@@ -139,23 +139,22 @@ def _member_run(member, r, floats, ints, fo, io, d):
 
 @njit(inline="always")
 def _agent_run(members, k, r, work, n, d):
-    """Agent ``k``'s :func:`_member_run` of run ``r``, made where it is used (a few slices:
-    cheaper than keeping every agent's, whose copies grow the compilation with the padding);
-    ``members`` is the agents' tuple, stashed (:func:`advice.stashed.stash`)."""
+    """Agent ``k``'s :func:`_member_run` of run ``r``; ``members`` is the agents' tuple,
+    stashed (:func:`advice.stashed.stash`)."""
     fl, it = work
     return _member_run(stashed_at(members, k), r, fl, it, it[2 * n + k], it[3 * n + k], d)
 
 
 @njit(inline="always")
-def _start(members, task, env, work, r, ep, out):
+def _start(members, views, task, env, work, r, ep, out):
     """Run ``r``'s episode start: the joint reset, then every agent's first action. Writes
     the agents' actions and counts; False when an agent's run stopped (its status set)."""
     n = task.n_agents
     fl, it = work
     call_env_reset(task.kernels[1], env.states[r], task.env_params, env.rng[r])
     for k in range(n):
-        m = stashed_at(members, k)  # the agents' tuple, stashed
-        s, s2, run = _agent_run(members, k, r, work, n, task.obs_dim)
+        m = stashed_at(members, k)  # the agents' tuple and their run views, stashed
+        s, s2, run = stashed_at(views, k)
         call_observe(task.kernels[2], env.states[r], k, task.env_params, s)
         if not covered(m.tab.adv, s, m.feat_params, run.idx, m.state.q.shape[2]):
             m.state.status[r] = NOT_COVERED
@@ -251,12 +250,15 @@ def joint_episodes(members, task, env, first_episode, n_episodes, out):
             fo += _floats_of(stashed_at(ms, k), d)
             io += 2 * stashed_at(ms, k).n_active
         work = (fl, it)
+        vs = stash_copies(_agent_run(ms, 0, r, work, n, d), ms)  # every agent's, once a run
+        for k in range(1, n):
+            stash_put(vs, k, _agent_run(ms, k, r, work, n, d))
         fine = True
         for ep in range(first_episode, first_episode + n_episodes):
             for k in range(n):
                 if stashed_at(ms, k).state.status[r] != 0:
                     fine = False
-            if not fine or not _start(ms, task, env, work, r, ep, out):
+            if not fine or not _start(ms, vs, task, env, work, r, ep, out):
                 break
             t = 0
             while fine:
@@ -269,9 +271,8 @@ def joint_episodes(members, task, env, first_episode, n_episodes, out):
                 going = False
                 for k in range(n):
                     if env.live[r, k]:
-                        view = _agent_run(ms, k, r, work, n, d)
-                        still, fine = _learn(stashed_at(ms, k), view, k, task, env, work,
-                                             (r, ep, t), out)
+                        still, fine = _learn(stashed_at(ms, k), stashed_at(vs, k), k, task,
+                                             env, work, (r, ep, t), out)
                         going |= still
                         if not fine:
                             break

@@ -12,7 +12,9 @@ in every inlined function that takes it (LLVM's SROA splits each such copy into 
 most of the joint loop's compilation).
 
 Use inside a compiled function only: the stash lives as long as the function's frame (its slot
-is in the entry block, overwritten by the next stash at the same site).
+is in the entry block, overwritten by the next stash at the same site), and it holds no
+reference of its own: the arrays in a stashed tuple must outlive it (the joint loop stashes its
+arguments, and views of them).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic, models, register_model
 
-__all__ = ["Stashed", "stash", "stashed_at"]
+__all__ = ["Stashed", "stash", "stashed_at", "stash_copies", "stash_put"]
 
 
 class Stashed(types.Type):
@@ -35,6 +37,14 @@ class Stashed(types.Type):
 register_model(Stashed)(models.OpaqueModel)
 
 
+def _launder(builder, slot):
+    """``slot``'s address through an empty inline asm: LLVM cannot see where it goes, so its
+    SROA does not try to split a slot of thousands of fields."""
+    launder = ir.FunctionType(cgutils.voidptr_t, [cgutils.voidptr_t])
+    return builder.asm(launder, "", "=r,0", [builder.bitcast(slot, cgutils.voidptr_t)],
+                       side_effect=False)
+
+
 @intrinsic
 def stash(typingctx, tup):
     """A :class:`Stashed` pointer to a copy of the homogeneous tuple ``tup`` in this
@@ -45,11 +55,7 @@ def stash(typingctx, tup):
     def codegen(context, builder, signature, args):
         slot = cgutils.alloca_once(builder, context.get_value_type(tup))
         builder.store(args[0], slot)
-        # The slot's address passes through an empty inline asm: LLVM cannot see where it
-        # goes, so its SROA does not try to split a slot of thousands of fields.
-        launder = ir.FunctionType(cgutils.voidptr_t, [cgutils.voidptr_t])
-        return builder.asm(launder, "", "=r,0", [builder.bitcast(slot, cgutils.voidptr_t)],
-                           side_effect=False)
+        return _launder(builder, slot)
 
     return Stashed(tup)(tup), codegen
 
@@ -65,6 +71,44 @@ def stashed_at(typingctx, where, k):
         array = builder.bitcast(args[0], context.get_value_type(where.tup).as_pointer())
         index = context.cast(builder, args[1], signature.args[1], types.intp)
         entry = builder.gep(array, [context.get_constant(types.intp, 0), index], inbounds=True)
-        return builder.load(entry)
+        value = builder.load(entry)
+        if context.enable_nrt:  # a new reference, as the caller will release it
+            context.nrt.incref(builder, where.tup.dtype, value)
+        return value
 
     return where.tup.dtype(where, k), codegen
+
+
+@intrinsic
+def stash_copies(typingctx, value, like):
+    """A :class:`Stashed` tuple of copies of ``value`` in this function's frame, as many as the
+    stashed tuple ``like`` has entries; :func:`stash_put` replaces them."""
+    if not isinstance(like, Stashed):
+        return None
+    tup = types.UniTuple(value, like.tup.count)
+
+    def codegen(context, builder, signature, args):
+        slot = cgutils.alloca_once(builder, context.get_value_type(tup))
+        for k in range(tup.count):
+            entry = builder.gep(slot, [context.get_constant(types.intp, 0),
+                                       context.get_constant(types.intp, k)], inbounds=True)
+            builder.store(args[0], entry)
+        return _launder(builder, slot)
+
+    return Stashed(tup)(value, like), codegen
+
+
+@intrinsic
+def stash_put(typingctx, where, k, value):
+    """Replace entry ``k`` of the stashed tuple at ``where`` by ``value`` (of its type)."""
+    if not isinstance(where, Stashed) or where.tup.dtype != value:
+        return None
+
+    def codegen(context, builder, signature, args):
+        array = builder.bitcast(args[0], context.get_value_type(where.tup).as_pointer())
+        index = context.cast(builder, args[1], signature.args[1], types.intp)
+        entry = builder.gep(array, [context.get_constant(types.intp, 0), index], inbounds=True)
+        builder.store(args[2], entry)
+        return context.get_dummy_value()
+
+    return types.none(where, k, value), codegen
