@@ -6,7 +6,7 @@ of fields each) every such access is as many struct copies as the tuple has entr
 what made each step of the joint loop (:mod:`advice.joint_loop`) copy every agent's tables.
 :func:`stash` stores the tuple once in the function's stack frame and returns a
 :class:`Stashed` pointer to it, a single machine word that carries the tuple's type;
-:func:`stashed_at` reads entry ``k`` from there, and LLVM loads only the fields the code uses.
+:func:`stashed_at` reads entry ``k`` from there: a load from the frame, not a switch.
 Passing the pointer rather than the tuple also spares the compiler a copy of the whole tuple
 in every inlined function that takes it (LLVM's SROA splits each such copy into its fields,
 most of the joint loop's compilation).
@@ -45,6 +45,14 @@ def _launder(builder, slot):
                        side_effect=False)
 
 
+def _entry(context, builder, tup, where, k, k_type):
+    """The address of entry ``k`` (of numba type ``k_type``) of the ``tup`` stashed at
+    ``where``."""
+    array = builder.bitcast(where, context.get_value_type(tup).as_pointer())
+    index = context.cast(builder, k, k_type, types.intp)
+    return builder.gep(array, [context.get_constant(types.intp, 0), index], inbounds=True)
+
+
 @intrinsic
 def stash(typingctx, tup):
     """A :class:`Stashed` pointer to a copy of the homogeneous tuple ``tup`` in this
@@ -68,10 +76,8 @@ def stashed_at(typingctx, where, k):
         return None
 
     def codegen(context, builder, signature, args):
-        array = builder.bitcast(args[0], context.get_value_type(where.tup).as_pointer())
-        index = context.cast(builder, args[1], signature.args[1], types.intp)
-        entry = builder.gep(array, [context.get_constant(types.intp, 0), index], inbounds=True)
-        value = builder.load(entry)
+        value = builder.load(_entry(context, builder, where.tup, args[0], args[1],
+                                    signature.args[1]))
         if context.enable_nrt:  # a new reference, as the caller will release it
             context.nrt.incref(builder, where.tup.dtype, value)
         return value
@@ -90,9 +96,8 @@ def stash_copies(typingctx, value, like):
     def codegen(context, builder, signature, args):
         slot = cgutils.alloca_once(builder, context.get_value_type(tup))
         for k in range(tup.count):
-            entry = builder.gep(slot, [context.get_constant(types.intp, 0),
-                                       context.get_constant(types.intp, k)], inbounds=True)
-            builder.store(args[0], entry)
+            builder.store(args[0], _entry(context, builder, tup, slot,
+                                          context.get_constant(types.intp, k), types.intp))
         return _launder(builder, slot)
 
     return Stashed(tup)(value, like), codegen
@@ -105,10 +110,8 @@ def stash_put(typingctx, where, k, value):
         return None
 
     def codegen(context, builder, signature, args):
-        array = builder.bitcast(args[0], context.get_value_type(where.tup).as_pointer())
-        index = context.cast(builder, args[1], signature.args[1], types.intp)
-        entry = builder.gep(array, [context.get_constant(types.intp, 0), index], inbounds=True)
-        builder.store(args[2], entry)
+        builder.store(args[2], _entry(context, builder, where.tup, args[0], args[1],
+                                      signature.args[1]))
         return context.get_dummy_value()
 
     return types.none(where, k, value), codegen
