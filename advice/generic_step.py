@@ -50,11 +50,11 @@ __all__ = [
 ]
 
 #: The agent counts the joint loop (:mod:`advice.joint_loop`) is compiled for, each its own
-#: entry point ``joint_episodes_<n>``: its agents are padded to the next, since indexing a
-#: tuple at run time switches over every entry and so the padding drives the compilation.
+#: entry point ``joint_episodes_<n>``: its agents are padded to the next, so that one
+#: compilation (its agents' tuple has a length in its type) serves any count up to it.
 JOINT_PADDINGS = (4, 8)
 
-FORMAT = "advice-generic-v7"  # bump when the generated sources' shape changes
+FORMAT = "advice-generic-v8"  # bump when the generated sources' shape changes
 LOOP_PREFIX = "advice_generic_"
 MAX_ADVISORS = 8  #: Advisors one generic step serves (its kernel tuples are padded to this).
 MAX_MEMBERS = MAX_ADVISORS  #: Members it serves (each member has at least one advisor).
@@ -248,10 +248,10 @@ def _loop_source(key: str, cache: bool) -> list[str]:
         "from advice import joint_loop  # noqa: E402",
         "",
     ]
+    lines.append("joint = joint_loop.instantiate(loop)")
     for padding in JOINT_PADDINGS:  # one entry per padded agent count, compiled if used
         lines += [
-            f"joint_{padding} = joint_loop.instantiate(loop, {padding})",
-            f"joint_episodes_{padding} = entry_point(joint_{padding}, 'joint_episodes', "
+            f"joint_episodes_{padding} = entry_point(joint, 'joint_episodes', "
             f"__file__, '_{padding}', cache={cache}, nogil=True, nrt=False)",
         ]
     return "\n".join(lines)

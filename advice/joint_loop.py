@@ -293,11 +293,12 @@ def joint_episodes(members, task, env, first_episode, n_episodes, out):
 TEMPLATES = ("_start", "_learn", "joint_episodes")
 
 
-def instantiate(loop: dict, padding: int) -> dict:
-    """Copies of the joint loop's functions (:data:`TEMPLATES`) for ``padding`` members (one
-    of :data:`PADDINGS`), bound to ``loop``, a generated module's copies of the step's and the
-    loop's functions (:func:`advice.kernels.instantiate`): its ``covered``, ``first_action``
-    and ``transition``."""
+def instantiate(loop: dict) -> dict:
+    """Copies of the joint loop's functions (:data:`TEMPLATES`), bound to ``loop``, a generated
+    module's copies of the step's and the loop's functions (:func:`advice.kernels.
+    instantiate`): its ``covered``, ``first_action`` and ``transition``. One set serves every
+    padding: each padding's entry point is compiled from it (the agents are read through
+    memory, :mod:`advice.stashed`, so their count does not change the code)."""
     merged = {**globals(), **loop}
     copies = {}
     for name in TEMPLATES:
